@@ -1,0 +1,521 @@
+from __future__ import annotations
+
+import io
+import pathlib
+import warnings
+from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.noise import ActionNoise
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, update_learning_rate
+from stable_baselines3.sac import SAC
+
+from sb3_cair.cair.policies import CAIRPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy, validate_kappa, validate_trust
+from sb3_cair.common.buffers import CAIRReplayBuffers, DictFeedbackReplayBuffer, FeedbackReplayBuffer
+from sb3_cair.common.feedback import (
+    FEEDBACK_KEY,
+    missing_feedback_error,
+    steps_ago_key,
+    validate_feedback,
+    validate_steps_ago,
+)
+
+SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
+
+# Attributes that SAC's update reads, paired with the Teach learner's counterparts. Exchanging them
+# lets the Teach learner be trained by SAC's own ``train`` (same losses, same code), on its own
+# networks, buffer, discount, entropy coefficient and learning-rate schedule.
+_TEACH_COUNTERPARTS = {
+    "actor": "teach_actor",
+    "critic": "teach_critic",
+    "critic_target": "teach_critic_target",
+    "replay_buffer": "teach_buffer",
+    "gamma": "teach_gamma",
+    "lr_schedule": "teach_lr_schedule",
+    "log_ent_coef": "teach_log_ent_coef",
+    "ent_coef_optimizer": "teach_ent_coef_optimizer",
+    "ent_coef_tensor": "teach_ent_coef_tensor",
+    "target_entropy": "teach_target_entropy",
+    "batch_norm_stats": "teach_batch_norm_stats",
+    "batch_norm_stats_target": "teach_batch_norm_stats_target",
+    "_n_updates": "_teach_n_updates",
+}
+
+
+class _PrefixedLogger:
+    """Forwards to an SB3 logger, recording ``train/x`` as ``train/teach_x``."""
+
+    def __init__(self, logger: Logger):
+        self._logger = logger
+
+    def record(self, key: str, value: Any, exclude: str | tuple[str, ...] | None = None) -> None:
+        if key.startswith("train/"):
+            key = "train/teach_" + key[len("train/") :]
+        self._logger.record(key, value, exclude)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._logger, name)
+
+
+class _TransitionTap:
+    """Stands in for the Env replay buffer in ``_store_transition``: forwards ``add`` and keeps what was added."""
+
+    def __init__(self, buffer: ReplayBuffer):
+        self.buffer = buffer
+        self.added: tuple[Any, ...] | None = None
+
+    def add(self, obs: Any, next_obs: Any, action: np.ndarray, reward: np.ndarray, done: np.ndarray, infos: list) -> None:
+        self.buffer.add(obs, next_obs, action, reward, done, infos)
+        self.added = (obs, next_obs, action, done, infos)
+
+
+def _take(obs: np.ndarray | dict[str, np.ndarray], index: int) -> np.ndarray | dict[str, np.ndarray]:
+    """Row ``index`` of a batched observation (kept 2-D: shape (1, ...)), copied."""
+    if isinstance(obs, dict):
+        return {key: np.array(value[index : index + 1]) for key, value in obs.items()}
+    return np.array(obs[index : index + 1])
+
+
+class CAIR(SAC):
+    """
+    Continuous Action-space Interactive Reinforcement learning (CAIR).
+
+    Learns at once from the environment's reward and from a teacher's binary feedback (+1 good, -1 bad,
+    0 silent) read from each step's ``info`` (see :mod:`sb3_cair.common.feedback`). Two SAC learners:
+    **Env** (SAC's own ``actor``, ``critic``, ``critic_target`` and entropy coefficient), trained on every
+    transition with the environment reward, and **Teach** (``teach_actor``, ``teach_critic``,
+    ``teach_critic_target``, its own entropy coefficient and optimizers), trained by the same SAC update on
+    only the transitions that received feedback, with reward = feedback. CAIR acts from
+    ``Normal(mu, sigma_env)`` squashed by ``tanh``, where ``mu`` blends the two pre-squash means with the
+    per-dimension trust ``delta = min(tanh(KL), kappa)`` (:func:`sb3_cair.cair.policies.cair_blend`).
+
+    Paper: "Environment Guided Interactive Reinforcement Learning: Learning from Binary Feedback in
+    High-Dimensional Robot Task Environments" (extended abstract); research code: AABL-Lab/IROS2022_CAIR.
+
+    The Env learner's defaults are SAC's, so that ``kappa=0`` is SAC. The Teach learner's defaults come from
+    the authors' research code: learning rate 1e-3, gamma 0.99, a fixed entropy coefficient of 0.1 (their
+    entropy weight 1 with reward scale 10), a buffer of 100_000 transitions.
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy or a CAIRPolicy subclass)
+    :param env: The environment to learn from (if registered in Gym, can be str). Its step ``info`` must carry
+        the teacher's feedback: wrap it with a teacher from :mod:`sb3_cair.teachers`.
+    :param learning_rate: Env learner's learning rate for adam, or a schedule of the progress remaining (1 to 0)
+    :param buffer_size: size of the Env learner's replay buffer
+    :param learning_starts: how many steps to collect (uniform random actions) before learning starts
+    :param batch_size: Minibatch size for each gradient update of either learner
+    :param tau: the soft update coefficient ("Polyak update", between 0 and 1) of both learners
+    :param gamma: the Env learner's discount factor
+    :param train_freq: Update the model every ``train_freq`` steps, or a tuple like ``(5, "step")``
+    :param gradient_steps: How many gradient steps each learner does after each rollout (-1: as many as steps)
+    :param action_noise: the action noise type (None by default), added to the blended action
+    :param replay_buffer_class: Env learner's replay buffer class (``None``: chosen automatically)
+    :param replay_buffer_kwargs: Keyword arguments to pass to the Env replay buffer on creation
+    :param optimize_memory_usage: memory efficient variant of the Env replay buffer
+    :param n_steps: n-step returns for the Env learner (see SAC)
+    :param ent_coef: Env learner's entropy coefficient (``'auto'``, ``'auto_0.1'`` or a float)
+    :param target_update_interval: update both target networks every ``target_update_interval`` gradient steps
+    :param target_entropy: target entropy of both learners when their coefficient is learned
+    :param use_sde: Whether to use generalized State Dependent Exploration (gSDE)
+    :param sde_sample_freq: Sample a new noise matrix every n steps when using gSDE
+    :param use_sde_at_warmup: Whether to use gSDE instead of uniform sampling during the warm up phase
+    :param kappa: the maximum trust put in the teacher's policy, in [0, 1] (0.9 in the reference code);
+        ``kappa=0`` acts exactly as the Env actor
+    :param trust: how the trust is measured: ``"kl"`` (the paper's KL divergence, default) or
+        ``"reference"`` (the authors' code, which divides by sigma instead of sigma^2); see ``cair_blend``
+    :param teach_learning_rate: Teach learner's learning rate (float or schedule)
+    :param teach_buffer_size: size of the Teach learner's replay buffer (feedback transitions only)
+    :param teach_gamma: the Teach learner's discount factor
+    :param teach_ent_coef: Teach learner's entropy coefficient (``'auto'``, ``'auto_0.1'`` or a float)
+    :param feedback_key: the ``info`` key the teacher writes its feedback under
+    :param feedback_horizon: how many past transitions of each environment delayed feedback may still be
+        credited to (``info["<feedback_key>_steps_ago"]``, see :mod:`sb3_cair.common.feedback`)
+    :param stats_window_size: Window size for the rollout logging (episodes)
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation
+    :param verbose: Verbosity level: 0 for no output, 1 for info messages, 2 for debug messages
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    policy: CAIRPolicy
+    teach_buffer: ReplayBuffer
+
+    def __init__(
+        self,
+        policy: str | type[CAIRPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 3e-4,
+        buffer_size: int = 1_000_000,
+        learning_starts: int = 100,
+        batch_size: int = 256,
+        tau: float = 0.005,
+        gamma: float = 0.99,
+        train_freq: int | tuple[int, str] = 1,
+        gradient_steps: int = 1,
+        action_noise: ActionNoise | None = None,
+        replay_buffer_class: type[ReplayBuffer] | None = None,
+        replay_buffer_kwargs: dict[str, Any] | None = None,
+        optimize_memory_usage: bool = False,
+        n_steps: int = 1,
+        ent_coef: str | float = "auto",
+        target_update_interval: int = 1,
+        target_entropy: str | float = "auto",
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        use_sde_at_warmup: bool = False,
+        kappa: float = 0.9,
+        trust: str = "kl",
+        teach_learning_rate: float | Schedule = 1e-3,
+        teach_buffer_size: int = 100_000,
+        teach_gamma: float = 0.99,
+        teach_ent_coef: str | float = 0.1,
+        feedback_key: str = FEEDBACK_KEY,
+        feedback_horizon: int = 100,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ):
+        policy_class = self.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy
+        if isinstance(policy_class, str) or not (isinstance(policy_class, type) and issubclass(policy_class, CAIRPolicy)):
+            raise ValueError(
+                f"CAIR needs a CAIRPolicy (or one of {sorted(self.policy_aliases)}), got {policy!r}. "
+                "If you are loading a saved model, the file was saved by another algorithm: "
+                "load it with that algorithm's class (e.g. SAC.load)."
+            )
+        action_space = getattr(env, "action_space", None)
+        if action_space is not None and not isinstance(action_space, spaces.Box):
+            raise ValueError(f"CAIR needs a continuous (Box) action space, got {action_space}.")
+        policy_kwargs = dict(policy_kwargs or {})
+        policy_kwargs["kappa"] = validate_kappa(policy_kwargs.get("kappa", kappa))
+        policy_kwargs["trust"] = validate_trust(policy_kwargs.get("trust", trust))
+        if not (isinstance(teach_buffer_size, (int, np.integer)) and teach_buffer_size > 0):
+            raise ValueError(f"teach_buffer_size must be a positive integer, got {teach_buffer_size!r}.")
+        if not 0.0 <= float(teach_gamma) <= 1.0:
+            raise ValueError(f"teach_gamma must be in [0, 1], got {teach_gamma!r}.")
+        if not (isinstance(feedback_horizon, (int, np.integer)) and feedback_horizon >= 0):
+            raise ValueError(f"feedback_horizon must be a non-negative integer, got {feedback_horizon!r}.")
+        if not isinstance(feedback_key, str) or not feedback_key:
+            raise ValueError(f"feedback_key must be a non-empty string, got {feedback_key!r}.")
+
+        super().__init__(
+            policy_class,
+            env,
+            learning_rate=learning_rate,
+            buffer_size=buffer_size,
+            learning_starts=learning_starts,
+            batch_size=batch_size,
+            tau=tau,
+            gamma=gamma,
+            train_freq=train_freq,
+            gradient_steps=gradient_steps,
+            action_noise=action_noise,
+            replay_buffer_class=replay_buffer_class,
+            replay_buffer_kwargs=replay_buffer_kwargs,
+            optimize_memory_usage=optimize_memory_usage,
+            n_steps=n_steps,
+            ent_coef=ent_coef,
+            target_update_interval=target_update_interval,
+            target_entropy=target_entropy,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            use_sde_at_warmup=use_sde_at_warmup,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+        )
+        self.teach_learning_rate = teach_learning_rate
+        self.teach_buffer_size = int(teach_buffer_size)
+        self.teach_gamma = float(teach_gamma)
+        self.teach_ent_coef = teach_ent_coef
+        self.feedback_key = feedback_key
+        self.feedback_horizon = int(feedback_horizon)
+        self.teach_buffer = None  # type: ignore[assignment]
+        self.teach_log_ent_coef: th.Tensor | None = None
+        self.teach_ent_coef_optimizer: th.optim.Adam | None = None
+        self.teach_ent_coef_tensor: th.Tensor | None = None
+        self._teach_n_updates = 0
+        self._reset_rollout_stats()
+        if _init_setup_model:
+            self._setup_model()
+
+    # ------------------------------------------------------------------ setup
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        self.teach_lr_schedule = FloatSchedule(self.teach_learning_rate)
+        for optimizer in (self.teach_actor.optimizer, self.teach_critic.optimizer):
+            update_learning_rate(optimizer, self.teach_lr_schedule(1))
+        self.teach_target_entropy = self.target_entropy
+        self.teach_batch_norm_stats = get_parameters_by_name(self.teach_critic, ["running_"])
+        self.teach_batch_norm_stats_target = get_parameters_by_name(self.teach_critic_target, ["running_"])
+        self.teach_log_ent_coef, self.teach_ent_coef_optimizer, self.teach_ent_coef_tensor = None, None, None
+        if isinstance(self.teach_ent_coef, str) and self.teach_ent_coef.startswith("auto"):
+            init_value = float(self.teach_ent_coef.split("_")[1]) if "_" in self.teach_ent_coef else 1.0
+            if not init_value > 0.0:
+                raise ValueError(f"The initial value of teach_ent_coef must be greater than 0, got {self.teach_ent_coef!r}.")
+            self.teach_log_ent_coef = th.log(th.ones(1, device=self.device) * init_value).requires_grad_(True)
+            self.teach_ent_coef_optimizer = th.optim.Adam([self.teach_log_ent_coef], lr=self.teach_lr_schedule(1))
+        else:
+            try:
+                value = float(self.teach_ent_coef)
+            except ValueError:
+                raise ValueError(f"teach_ent_coef must be 'auto', 'auto_<init>' or a float, got {self.teach_ent_coef!r}.") from None
+            self.teach_ent_coef_tensor = th.tensor(value, device=self.device)
+        if self.teach_buffer is None:
+            buffer_class = DictFeedbackReplayBuffer if isinstance(self.observation_space, spaces.Dict) else FeedbackReplayBuffer
+            self.teach_buffer = buffer_class(
+                self.teach_buffer_size,
+                self.observation_space,
+                self.action_space,
+                device=self.device,
+                n_envs=1,  # feedback transitions are stored one at a time
+            )
+        self._recent: list[deque] = [deque(maxlen=self.feedback_horizon + 1) for _ in range(self.n_envs)]
+
+    def _create_aliases(self) -> None:
+        super()._create_aliases()
+        self.teach_actor = self.policy.teach_actor
+        self.teach_critic = self.policy.teach_critic
+        self.teach_critic_target = self.policy.teach_critic_target
+
+    # ------------------------------------------------------------------ the blend's knobs
+
+    @property
+    def kappa(self) -> float:
+        """The maximum trust put in the teacher's policy (kept by the policy, saved with it)."""
+        return self.policy.kappa if hasattr(self, "policy") else self.policy_kwargs["kappa"]
+
+    @kappa.setter
+    def kappa(self, value: float) -> None:
+        self.policy_kwargs["kappa"] = validate_kappa(value)
+        if hasattr(self, "policy"):
+            self.policy.kappa = value
+
+    def trust(self, observation: np.ndarray | dict[str, np.ndarray]) -> np.ndarray:
+        """
+        The per-dimension trust ``delta`` CAIR puts in the teacher's policy.
+
+        :param observation: one observation or a batch of them
+        :return: array of shape (batch, action_dim); a single observation gives a batch of one
+        """
+        self.policy.set_training_mode(False)
+        obs_tensor, _ = self.policy.obs_to_tensor(observation)
+        return self.policy.trust(obs_tensor).cpu().numpy()
+
+    # ------------------------------------------------------------------ collecting
+
+    def _reset_rollout_stats(self) -> None:
+        self._steps_seen = 0
+        self._feedback_seen = 0
+        self._positive_seen = 0
+        self._trust_sum = 0.0
+        self._trust_count = 0
+
+    def _read_feedback(self, infos: list[dict[str, Any]]) -> list[tuple[int, tuple[int, ...]]]:
+        """Validate every env's feedback before anything is stored: (value, offsets) per env."""
+        key, offsets_key = self.feedback_key, steps_ago_key(self.feedback_key)
+        result = []
+        for i, info in enumerate(infos):
+            where = f" (env {i})" if len(infos) > 1 else ""
+            if key not in info:
+                raise missing_feedback_error(key, where)
+            value = validate_feedback(info[key], key, where)
+            offsets = validate_steps_ago(info.get(offsets_key), offsets_key, self.feedback_horizon, where)
+            if value != 0:
+                # The transition being stored now is offset 0, hence the +1.
+                available = len(self._recent[i]) + 1 if i < len(self._recent) else 1
+                if max(offsets) >= available:
+                    raise ValueError(
+                        f"info[{offsets_key!r}]{where} = {info.get(offsets_key)!r} refers to a transition before the "
+                        f"first one this learner saw ({available - 1} earlier transitions are known)."
+                    )
+            result.append((value, offsets))
+        return result
+
+    def _store_transition(
+        self,
+        replay_buffer: ReplayBuffer,
+        buffer_action: np.ndarray,
+        new_obs: np.ndarray | dict[str, np.ndarray],
+        reward: np.ndarray,
+        dones: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        feedback = self._read_feedback(infos)
+        tap = _TransitionTap(replay_buffer)
+        # SAC's own storing (unnormalized observations, terminal observations) writes the Env buffer.
+        super()._store_transition(tap, buffer_action, new_obs, reward, dones, infos)  # type: ignore[arg-type]
+        assert tap.added is not None
+        obs, next_obs, action, done, added_infos = tap.added
+        if len(self._recent) != len(infos):
+            self._recent = [deque(maxlen=self.feedback_horizon + 1) for _ in infos]
+        for i, (value, offsets) in enumerate(feedback):
+            self._recent[i].append((_take(obs, i), _take(next_obs, i), np.array(action[i : i + 1]), done[i], added_infos[i]))
+            if value == 0:
+                continue
+            self._feedback_seen += 1
+            self._positive_seen += int(value > 0)
+            for offset in offsets:
+                o, no, a, d, info = self._recent[i][-1 - offset]
+                self.teach_buffer.add(o, no, a, np.array([float(value)]), np.array([d]), [info])
+        self._steps_seen += len(infos)
+
+    def _sample_action(
+        self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
+    ) -> tuple[np.ndarray, np.ndarray]:
+        action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
+        if self.num_timesteps >= learning_starts and self.kappa > 0:
+            delta = self.trust(self._last_obs)  # type: ignore[arg-type]
+            self._trust_sum += float(delta.sum())
+            self._trust_count += delta.size
+        return action, buffer_action
+
+    def dump_logs(self) -> None:
+        if self._steps_seen > 0:
+            self.logger.record("rollout/feedback_rate", self._feedback_seen / self._steps_seen)
+        if self._feedback_seen > 0:
+            self.logger.record("rollout/feedback_positive_frac", self._positive_seen / self._feedback_seen)
+        if self._trust_count > 0:
+            self.logger.record("rollout/trust_mean", self._trust_sum / self._trust_count)
+        self.logger.record("rollout/teach_buffer_size", self.teach_buffer.size())
+        self._reset_rollout_stats()
+        super().dump_logs()
+
+    # ------------------------------------------------------------------ training
+
+    @contextmanager
+    def _teach_learner(self) -> Iterator[None]:
+        """Within this context, SAC's attributes are Teach's (and vice versa), and train/ logs are train/teach_."""
+        names = list(_TEACH_COUNTERPARTS.items())
+
+        def exchange() -> None:
+            for env_name, teach_name in names:
+                env_value, teach_value = getattr(self, env_name, None), getattr(self, teach_name, None)
+                setattr(self, env_name, teach_value)
+                setattr(self, teach_name, env_value)
+
+        logger = self._logger
+        exchange()
+        self._logger = _PrefixedLogger(logger)  # type: ignore[assignment]
+        try:
+            yield
+        finally:
+            self._logger = logger
+            exchange()
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        # Env learner: SAC's update on the Env buffer (environment reward).
+        super().train(gradient_steps, batch_size)
+        # Teach learner: the same update on the feedback buffer, once it holds a batch.
+        if self.teach_buffer.size() >= batch_size:
+            with self._teach_learner():
+                super().train(gradient_steps, batch_size)
+
+    def learn(
+        self: SelfCAIR,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 4,
+        tb_log_name: str = "CAIR",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfCAIR:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+    # ------------------------------------------------------------------ saving
+
+    def _excluded_save_params(self) -> list[str]:
+        return [
+            *super()._excluded_save_params(),
+            "teach_actor",
+            "teach_critic",
+            "teach_critic_target",
+            "teach_buffer",
+            "teach_batch_norm_stats",
+            "teach_batch_norm_stats_target",
+            "_recent",
+        ]
+
+    def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
+        state_dicts, variables = super()._get_torch_save_params()
+        state_dicts += ["teach_actor.optimizer", "teach_critic.optimizer"]
+        if self.teach_ent_coef_optimizer is not None:
+            state_dicts.append("teach_ent_coef_optimizer")
+            variables.append("teach_log_ent_coef")
+        else:
+            variables.append("teach_ent_coef_tensor")
+        return state_dicts, variables
+
+    def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
+        """
+        Save both replay buffers (Env transitions and Teach's feedback transitions) and the recent transitions
+        that delayed feedback may still be credited to, as one pickle file.
+
+        :param path: file to write (created with its folders if needed)
+        """
+        assert self.replay_buffer is not None, "The replay buffer is not defined"
+        save_to_pkl(path, CAIRReplayBuffers(self.replay_buffer, self.teach_buffer, [list(r) for r in self._recent]), self.verbose)
+
+    def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
+        """
+        Load what :meth:`save_replay_buffer` wrote. A plain SB3 replay buffer (e.g. saved by SAC) is accepted
+        for the Env learner, with a warning; Teach's buffer is then left as it is.
+
+        :param path: the pickle file
+        :param truncate_last_traj: as in SB3 (only for a ``HerReplayBuffer``)
+        """
+        loaded = load_from_pkl(path, self.verbose)
+        if isinstance(loaded, CAIRReplayBuffers):
+            env_buffer, teach_buffer, recent = loaded.env, loaded.teach, loaded.recent
+        elif isinstance(loaded, ReplayBuffer):
+            warnings.warn(
+                f"{path} holds a single SB3 replay buffer, not CAIR's pair of buffers: it is loaded as the Env "
+                "learner's buffer and the Teach learner's buffer is left as it is."
+            )
+            env_buffer, teach_buffer, recent = loaded, self.teach_buffer, [list(r) for r in self._recent]
+        else:
+            raise ValueError(
+                f"{path} does not hold replay buffers (found {type(loaded).__name__}); "
+                "give a file written by CAIR.save_replay_buffer (or by SB3's save_replay_buffer)."
+            )
+        if isinstance(env_buffer, HerReplayBuffer):
+            assert self.env is not None, "You must pass an environment at load time when using `HerReplayBuffer`"
+            env_buffer.set_env(self.env)
+            if truncate_last_traj:
+                env_buffer.truncate_last_trajectory()
+        for buffer in (env_buffer, teach_buffer):
+            buffer.device = self.device  # as SB3 does (GH#1561)
+        self.replay_buffer, self.teach_buffer = env_buffer, teach_buffer
+        self._recent = [deque(r, maxlen=self.feedback_horizon + 1) for r in recent]

@@ -1,0 +1,199 @@
+"""
+CAIR policies: SAC's policy plus a second actor-critic (Teach), and the trust blend that acts from both.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from stable_baselines3.common.distributions import Distribution
+from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
+from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
+from stable_baselines3.sac.policies import Actor, SACPolicy
+from stable_baselines3.common.policies import ContinuousCritic
+
+#: The trust measures :func:`cair_blend` knows.
+TRUST_OPTIONS = ("kl", "reference")
+
+
+def validate_kappa(kappa: Any) -> float:
+    """Return ``kappa`` as a float, or raise ``ValueError`` if it is not a number in [0, 1]."""
+    try:
+        value = float(kappa)
+    except (TypeError, ValueError):
+        raise ValueError(f"kappa must be a number in [0, 1] (the maximum trust in the teacher), got {kappa!r}.") from None
+    if not 0.0 <= value <= 1.0:  # also False for NaN
+        raise ValueError(f"kappa must be in [0, 1] (the maximum trust in the teacher), got {kappa!r}.")
+    return value
+
+
+def validate_trust(trust: Any) -> str:
+    """Return ``trust`` if it is one of :data:`TRUST_OPTIONS`, else raise ``ValueError``."""
+    if trust not in TRUST_OPTIONS:
+        raise ValueError(f"trust must be one of {TRUST_OPTIONS}, got {trust!r}.")
+    return trust
+
+
+def cair_blend(
+    mean_env: th.Tensor,
+    std_env: th.Tensor,
+    mean_teach: th.Tensor,
+    kappa: float,
+    trust: str = "kl",
+) -> tuple[th.Tensor, th.Tensor]:
+    """
+    The CAIR blend of the Env and Teach policies, per action dimension ``i``::
+
+        KL_i    = (mu_teach_i - mu_env_i)^2 / (2 sigma_env_i^2)      # trust="kl"
+        KL_i    = (mu_teach_i - mu_env_i)^2 / (2 sigma_env_i)        # trust="reference"
+        delta_i = min(max(tanh(KL_i), 0), kappa)
+        mu_i    = delta_i mu_teach_i + (1 - delta_i) mu_env_i
+
+    and the acting distribution is ``Normal(mu, sigma_env)`` (squashed by ``tanh`` as in SAC).
+    ``KL_i`` with ``trust="kl"`` is the exact KL divergence between ``N(mu_teach_i, sigma_env_i)`` and
+    ``N(mu_env_i, sigma_env_i)``, as written in the paper. ``trust="reference"`` reproduces the
+    authors' research code, which divides by ``sigma`` instead of ``sigma^2`` and clamps ``sigma`` to
+    ``[1e-6, 1]``; since ``sigma <= 1`` there, it trusts the teacher less than the exact KL for the same
+    gap. The means are the pre-squash means (``Actor.get_action_dist_params``).
+
+    With ``kappa == 0`` the Env mean is returned unchanged (bit for bit) and the trust is zero.
+
+    :param mean_env: Env actor's pre-squash mean, shape (batch, action_dim)
+    :param std_env: Env actor's standard deviation, same shape
+    :param mean_teach: Teach actor's pre-squash mean, same shape
+    :param kappa: the maximum trust, in [0, 1]
+    :param trust: ``"kl"`` or ``"reference"``
+    :return: the blended mean and the per-dimension trust ``delta``
+    """
+    if kappa == 0.0:
+        return mean_env, th.zeros_like(mean_env)
+    squared_gap = (mean_teach - mean_env) ** 2
+    if trust == "kl":
+        # The floor only avoids 0/0 for a degenerate std; it changes no finite result of the formula.
+        divergence = squared_gap / (2.0 * std_env**2).clamp_min(th.finfo(std_env.dtype).tiny)
+    elif trust == "reference":
+        divergence = squared_gap / (2.0 * std_env.clamp(1e-6, 1.0))
+    else:
+        raise ValueError(f"trust must be one of {TRUST_OPTIONS}, got {trust!r}.")
+    delta = th.clamp(th.tanh(divergence), min=0.0, max=kappa)
+    return delta * mean_teach + (1.0 - delta) * mean_env, delta
+
+
+class CAIRPolicy(SACPolicy):
+    """
+    Policy class for CAIR: SAC's actor and critic (the Env learner), a second actor and critic of the same
+    classes (the Teach learner, ``teach_actor``, ``teach_critic``, ``teach_critic_target``), and the blend
+    :func:`cair_blend` that acts from both.
+
+    It takes every argument of :class:`~stable_baselines3.sac.policies.SACPolicy` plus:
+
+    :param kappa: the maximum trust put in the Teach policy, in [0, 1]; 0 acts exactly as the Env actor
+    :param trust: how the trust is measured: ``"kl"`` (the paper's formula) or ``"reference"``
+        (the authors' research code); see :func:`cair_blend`
+    """
+
+    teach_actor: Actor
+    teach_critic: ContinuousCritic
+    teach_critic_target: ContinuousCritic
+
+    def __init__(
+        self,
+        *args: Any,
+        kappa: float = 0.9,
+        trust: str = "kl",
+        **kwargs: Any,
+    ):
+        self._kappa = validate_kappa(kappa)
+        self._trust = validate_trust(trust)
+        super().__init__(*args, **kwargs)
+
+    @property
+    def kappa(self) -> float:
+        """The maximum trust put in the Teach policy."""
+        return self._kappa
+
+    @kappa.setter
+    def kappa(self, value: float) -> None:
+        self._kappa = validate_kappa(value)
+
+    @property
+    def trust_measure(self) -> str:
+        """``"kl"`` or ``"reference"``, see :func:`cair_blend`."""
+        return self._trust
+
+    @trust_measure.setter
+    def trust_measure(self, value: str) -> None:
+        self._trust = validate_trust(value)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        super()._build(lr_schedule)
+        # Teach learner: same classes and sizes as the Env learner, its own features extractors.
+        # Its optimizers start at the Env learning rate; CAIR sets Teach's own rate right after.
+        self.teach_actor = self.make_actor()
+        self.teach_actor.optimizer = self.optimizer_class(
+            self.teach_actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs  # type: ignore[call-arg]
+        )
+        if self.share_features_extractor:
+            self.teach_critic = self.make_critic(features_extractor=self.teach_actor.features_extractor)
+            critic_parameters = [p for name, p in self.teach_critic.named_parameters() if "features_extractor" not in name]
+        else:
+            self.teach_critic = self.make_critic(features_extractor=None)
+            critic_parameters = list(self.teach_critic.parameters())
+        self.teach_critic_target = self.make_critic(features_extractor=None)
+        self.teach_critic_target.load_state_dict(self.teach_critic.state_dict())
+        self.teach_critic.optimizer = self.optimizer_class(
+            critic_parameters, lr=lr_schedule(1), **self.optimizer_kwargs  # type: ignore[call-arg]
+        )
+        self.teach_critic_target.set_training_mode(False)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(kappa=self._kappa, trust=self._trust)
+        return data
+
+    def set_training_mode(self, mode: bool) -> None:
+        super().set_training_mode(mode)
+        self.teach_actor.set_training_mode(mode)
+        self.teach_critic.set_training_mode(mode)
+
+    def blended_distribution(self, observation: PyTorchObs) -> tuple[Distribution, th.Tensor]:
+        """
+        The acting distribution for a batch of observations: Env's std, the blended mean.
+
+        :return: the (squashed) distribution and the per-dimension trust ``delta``
+        """
+        mean_env, log_std, kwargs = self.actor.get_action_dist_params(observation)
+        distribution = self.actor.action_dist.proba_distribution(mean_env, log_std, **kwargs)
+        if self._kappa == 0.0:
+            return distribution, th.zeros_like(mean_env)
+        std_env = distribution.distribution.stddev  # type: ignore[union-attr]
+        mean_teach, _, _ = self.teach_actor.get_action_dist_params(observation)
+        mean, delta = cair_blend(mean_env, std_env, mean_teach, self._kappa, self._trust)
+        return self.actor.action_dist.proba_distribution(mean, log_std, **kwargs), delta
+
+    def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        distribution, _ = self.blended_distribution(observation)
+        return distribution.get_actions(deterministic=deterministic)
+
+    def trust(self, observation: PyTorchObs) -> th.Tensor:
+        """The per-dimension trust ``delta`` in the teacher for a batch of observations, shape (batch, action_dim)."""
+        with th.no_grad():
+            return self.blended_distribution(observation)[1]
+
+
+MlpPolicy = CAIRPolicy
+
+
+class CnnPolicy(CAIRPolicy):
+    """:class:`CAIRPolicy` with SB3's ``NatureCNN`` features extractor by default (image observations)."""
+
+    def __init__(self, *args: Any, features_extractor_class: type = NatureCNN, **kwargs: Any):
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)
+
+
+class MultiInputPolicy(CAIRPolicy):
+    """:class:`CAIRPolicy` with SB3's ``CombinedExtractor`` by default (``Dict`` observations)."""
+
+    def __init__(self, *args: Any, features_extractor_class: type = CombinedExtractor, **kwargs: Any):
+        super().__init__(*args, features_extractor_class=features_extractor_class, **kwargs)

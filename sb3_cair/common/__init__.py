@@ -1,0 +1,1 @@
+"""Pieces shared by the learners and the teachers: the feedback contract and the Teach buffers."""
