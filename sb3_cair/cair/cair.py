@@ -12,13 +12,13 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, update_learning_rate
+from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from stable_baselines3.sac import SAC
 
 from sb3_cair.cair.policies import CAIRPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy, validate_kappa, validate_trust
@@ -284,10 +284,14 @@ class CAIR(SAC):
             try:
                 value = float(self.teach_ent_coef)
             except ValueError:
-                raise ValueError(f"teach_ent_coef must be 'auto', 'auto_<init>' or a float, got {self.teach_ent_coef!r}.") from None
+                raise ValueError(
+                    f"teach_ent_coef must be 'auto', 'auto_<init>' or a float, got {self.teach_ent_coef!r}."
+                ) from None
             self.teach_ent_coef_tensor = th.tensor(value, device=self.device)
         if self.teach_buffer is None:
-            buffer_class = DictFeedbackReplayBuffer if isinstance(self.observation_space, spaces.Dict) else FeedbackReplayBuffer
+            buffer_class = (
+                DictFeedbackReplayBuffer if isinstance(self.observation_space, spaces.Dict) else FeedbackReplayBuffer
+            )
             self.teach_buffer = buffer_class(
                 self.teach_buffer_size,
                 self.observation_space,
@@ -486,7 +490,9 @@ class CAIR(SAC):
         :param path: file to write (created with its folders if needed)
         """
         assert self.replay_buffer is not None, "The replay buffer is not defined"
-        save_to_pkl(path, CAIRReplayBuffers(self.replay_buffer, self.teach_buffer, [list(r) for r in self._recent]), self.verbose)
+        save_to_pkl(
+            path, CAIRReplayBuffers(self.replay_buffer, self.teach_buffer, [list(r) for r in self._recent]), self.verbose
+        )
 
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
         """

@@ -8,10 +8,10 @@ from typing import Any
 
 import torch as th
 from stable_baselines3.common.distributions import Distribution
+from stable_baselines3.common.policies import ContinuousCritic
 from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.sac.policies import Actor, SACPolicy
-from stable_baselines3.common.policies import ContinuousCritic
 
 #: The trust measures :func:`cair_blend` knows.
 TRUST_OPTIONS = ("kl", "reference")
@@ -132,7 +132,9 @@ class CAIRPolicy(SACPolicy):
         # Its optimizers start at the Env learning rate; CAIR sets Teach's own rate right after.
         self.teach_actor = self.make_actor()
         self.teach_actor.optimizer = self.optimizer_class(
-            self.teach_actor.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs  # type: ignore[call-arg]
+            self.teach_actor.parameters(),
+            lr=lr_schedule(1),
+            **self.optimizer_kwargs,  # type: ignore[call-arg]
         )
         if self.share_features_extractor:
             self.teach_critic = self.make_critic(features_extractor=self.teach_actor.features_extractor)
@@ -143,7 +145,9 @@ class CAIRPolicy(SACPolicy):
         self.teach_critic_target = self.make_critic(features_extractor=None)
         self.teach_critic_target.load_state_dict(self.teach_critic.state_dict())
         self.teach_critic.optimizer = self.optimizer_class(
-            critic_parameters, lr=lr_schedule(1), **self.optimizer_kwargs  # type: ignore[call-arg]
+            critic_parameters,
+            lr=lr_schedule(1),
+            **self.optimizer_kwargs,  # type: ignore[call-arg]
         )
         self.teach_critic_target.set_training_mode(False)
 

@@ -55,7 +55,7 @@ def validate_feedback(value: Any, key: str = FEEDBACK_KEY, where: str = "") -> i
         )
     if math.isnan(float(value)) or float(value) not in VALID_FEEDBACK:
         raise ValueError(f"info[{key!r}]{where} must be -1, 0 or +1 (0 = no feedback this step), got {value!r}.")
-    return int(value)
+    return int(float(value))
 
 
 def validate_steps_ago(value: Any, key: str, horizon: int, where: str = "") -> tuple[int, ...]:
@@ -75,16 +75,15 @@ def validate_steps_ago(value: Any, key: str, horizon: int, where: str = "") -> t
         raise ValueError(f"info[{key!r}]{where} is empty: give at least one offset (0 = this transition).")
     result = []
     for offset in offsets:
-        if isinstance(offset, (bool, np.bool_)) or not isinstance(offset, numbers.Integral) or offset < 0:
-            raise ValueError(
-                f"info[{key!r}]{where} must hold non-negative integers (0 = this transition), got {value!r}."
-            )
+        if isinstance(offset, (bool, np.bool_)) or not isinstance(offset, numbers.Integral) or int(offset) < 0:
+            raise ValueError(f"info[{key!r}]{where} must hold non-negative integers (0 = this transition), got {value!r}.")
+        offset = int(offset)
         if offset > horizon:
             raise ValueError(
                 f"info[{key!r}]{where} refers to a transition {offset} steps ago, but the learner keeps only the "
                 f"last {horizon} (raise `feedback_horizon` to credit older transitions)."
             )
-        result.append(int(offset))
+        result.append(offset)
     return tuple(result)
 
 

@@ -8,6 +8,7 @@ from collections.abc import Callable
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
+
 from sb3_cair.common.feedback import FEEDBACK_KEY, validate_feedback
 
 FeedbackFn = Callable[[Any, Any, SupportsFloat, Any, bool, dict[str, Any]], int]
@@ -40,7 +41,9 @@ class Teacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.key = key
         self._last_obs: Any = None
 
-    def feedback(self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]) -> int:
+    def feedback(
+        self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]
+    ) -> int:
         """
         The teacher's judgement of one transition.
 
@@ -84,5 +87,7 @@ class CallableTeacher(Teacher):
         gym.utils.RecordConstructorArgs.__init__(self, fn=fn, key=key)
         self.fn = fn
 
-    def feedback(self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]) -> int:
+    def feedback(
+        self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]
+    ) -> int:
         return self.fn(obs, action, reward, next_obs, terminated, info)

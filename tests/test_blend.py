@@ -1,0 +1,132 @@
+"""The trust blend: against an independent numpy computation of the paper's formula."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_cair import CAIR
+from sb3_cair.cair.policies import cair_blend
+from tests.conftest import SMALL, taught_pendulum
+
+
+def numpy_blend(mu_env, sigma, mu_teach, kappa, trust):
+    if trust == "kl":
+        kl = (mu_teach - mu_env) ** 2 / (2 * sigma**2)
+    else:
+        kl = (mu_teach - mu_env) ** 2 / (2 * np.clip(sigma, 1e-6, 1.0))
+    delta = np.minimum(np.maximum(np.tanh(kl), 0.0), kappa)
+    return delta * mu_teach + (1 - delta) * mu_env, delta
+
+
+@pytest.mark.parametrize("trust", ["kl", "reference"])
+@pytest.mark.parametrize("kappa", [0.0, 0.3, 0.9, 1.0])
+def test_blend_matches_formula(trust, kappa):
+    rng = np.random.default_rng(0)
+    mu_env = rng.normal(size=(64, 4))
+    mu_teach = mu_env + rng.normal(scale=0.5, size=(64, 4))
+    mu_teach[:8] = mu_env[:8]  # no gap: no trust
+    sigma = np.exp(rng.uniform(-3, 1, size=(64, 4)))  # some sigma > 1, where the reference clamps
+    mean, delta = cair_blend(th.as_tensor(mu_env), th.as_tensor(sigma), th.as_tensor(mu_teach), kappa, trust)
+    expected_mean, expected_delta = numpy_blend(mu_env, sigma, mu_teach, kappa, trust)
+    np.testing.assert_allclose(delta.numpy(), expected_delta, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(mean.numpy(), expected_mean, rtol=1e-12, atol=1e-12)
+    assert delta.max() <= kappa
+    assert np.all(delta.numpy()[:8] == 0.0)
+
+
+def test_kappa_caps_trust_and_options_differ():
+    mu_env, mu_teach, sigma = th.zeros(1, 2), th.tensor([[2.0, 0.05]]), th.tensor([[0.5, 0.5]])
+    _, delta_kl = cair_blend(mu_env, sigma, mu_teach, 0.7, "kl")
+    _, delta_ref = cair_blend(mu_env, sigma, mu_teach, 0.7, "reference")
+    assert delta_kl[0, 0] == pytest.approx(0.7)  # a big gap is capped by kappa
+    # small gap: exact KL 0.005 vs reference 0.0025 (divides by sigma = 0.5, not 0.25)
+    assert delta_kl[0, 1] == pytest.approx(np.tanh(0.05**2 / (2 * 0.25)))
+    assert delta_ref[0, 1] == pytest.approx(np.tanh(0.05**2 / (2 * 0.5)))
+    assert delta_ref[0, 1] < delta_kl[0, 1]
+
+
+def test_kappa_zero_returns_env_mean_bit_for_bit():
+    mu_env = th.tensor([[-0.0, 1e-30, 3.0]])
+    mean, delta = cair_blend(mu_env, th.ones(1, 3), th.full((1, 3), 5.0), 0.0)
+    assert mean is mu_env and th.all(delta == 0)
+
+
+def _policy_pieces(model, obs):
+    obs_t, _ = model.policy.obs_to_tensor(obs)
+    with th.no_grad():
+        mean_env, log_std, _ = model.actor.get_action_dist_params(obs_t)
+        mean_teach, _, _ = model.teach_actor.get_action_dist_params(obs_t)
+    return mean_env.numpy(), np.exp(log_std.numpy()), mean_teach.numpy()
+
+
+@pytest.mark.parametrize("trust", ["kl", "reference"])
+def test_predict_and_trust_use_the_blend(trust):
+    env = taught_pendulum()
+    model = CAIR("MlpPolicy", env, kappa=0.8, trust=trust, policy_kwargs=SMALL, seed=1)
+    # Make the two actors disagree a lot (fresh networks are nearly identical in output scale).
+    with th.no_grad():
+        model.teach_actor.mu.bias.fill_(1.5)
+    obs = np.stack([env.observation_space.sample() for _ in range(16)])
+    mu_env, sigma, mu_teach = _policy_pieces(model, obs)
+    expected_mean, expected_delta = numpy_blend(mu_env, sigma, mu_teach, 0.8, trust)
+    np.testing.assert_allclose(model.trust(obs), expected_delta, rtol=1e-5, atol=1e-6)
+    assert model.trust(obs).shape == (16, 1)
+    assert model.trust(obs[0]).shape == (1, 1)
+    action, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(action, 2.0 * np.tanh(expected_mean), rtol=1e-5, atol=1e-5)  # bounds are [-2, 2]
+
+
+def test_kappa_zero_acts_exactly_as_env_actor():
+    env = taught_pendulum()
+    model = CAIR("MlpPolicy", env, kappa=0.0, policy_kwargs=SMALL, seed=2)
+    with th.no_grad():
+        model.teach_actor.mu.bias.fill_(1.5)
+    obs = np.stack([env.observation_space.sample() for _ in range(16)])
+    obs_t, _ = model.policy.obs_to_tensor(obs)
+    with th.no_grad():
+        expected = model.actor(obs_t, deterministic=True).numpy()
+        th.manual_seed(7)
+        expected_stochastic = model.actor(obs_t, deterministic=False).numpy()
+        th.manual_seed(7)
+        stochastic = model.policy._predict(obs_t, deterministic=False).numpy()
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], model.policy.unscale_action(expected))
+    np.testing.assert_array_equal(stochastic, expected_stochastic)
+    assert np.all(model.trust(obs) == 0)
+
+
+def test_sampled_actions_follow_blended_gaussian():
+    """Stochastic actions: atanh(action) ~ Normal(mu_blend, sigma_env)."""
+    env = taught_pendulum()
+    model = CAIR("MlpPolicy", env, kappa=0.9, policy_kwargs=SMALL, seed=3)
+    with th.no_grad():
+        model.teach_actor.mu.bias.fill_(0.8)
+    obs = np.repeat(env.observation_space.sample()[None], 4000, axis=0)
+    mu_env, sigma, mu_teach = _policy_pieces(model, obs[:1])
+    expected_mean, _ = numpy_blend(mu_env, sigma, mu_teach, 0.9, "kl")
+    th.manual_seed(0)
+    actions = model.policy.scale_action(model.predict(obs, deterministic=False)[0])
+    pre = np.arctanh(np.clip(actions, -1 + 1e-6, 1 - 1e-6))
+    assert abs(pre.mean() - expected_mean[0, 0]) < 4 * sigma[0, 0] / np.sqrt(len(obs))
+    assert pre.std() == pytest.approx(sigma[0, 0], rel=0.1)
+
+
+def test_kappa_property_round_trips_to_policy():
+    model = CAIR("MlpPolicy", taught_pendulum(), kappa=0.5, policy_kwargs=SMALL)
+    assert model.kappa == 0.5 == model.policy.kappa
+    model.kappa = 0.2
+    assert model.policy.kappa == 0.2 and model.policy_kwargs["kappa"] == 0.2
+    with pytest.raises(ValueError, match="kappa"):
+        model.kappa = 1.5
+    assert model.policy.kappa == 0.2
+    assert isinstance(model.policy.teach_actor, type(model.policy.actor))
+
+
+def test_gym_space_checks_unchanged():
+    # CAIR keeps SAC's actions in the env's bounds
+    env = taught_pendulum()
+    model = CAIR("MlpPolicy", env, policy_kwargs=SMALL, seed=0)
+    obs = np.stack([env.observation_space.sample() for _ in range(32)])
+    actions, _ = model.predict(obs)
+    assert isinstance(env.action_space, gym.spaces.Box)
+    assert np.all(actions <= 2.0) and np.all(actions >= -2.0)
