@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering, before MuJoCo is imported
+
 from typing import Any
 
 import gymnasium as gym

@@ -1,0 +1,372 @@
+"""
+Robot Push Multi: a Fetch robot pushes a ball to any one of four goals at the corners of its work area.
+
+Built on Gymnasium-Robotics' Fetch robot (MuJoCo). Two registered ids:
+
+- ``RobotPushMultiGoal-v0``: a Gymnasium-Robotics ``GoalEnv`` (:class:`RobotPushMultiGoalEnv`) with Dict
+  observations, for SB3's ``HerReplayBuffer``.
+- ``RobotPushMulti-v0``: the same task with a flat 37-D ``Box`` observation (:class:`RobotPushMultiEnv`),
+  for SAC, TD3 and CAIR.
+
+**Task.** Reward 0 while the ball's centre is within ``distance_threshold`` (0.05 m, as in FetchPush) of any
+of the four goals, -1 otherwise; ``info["is_success"]`` is 1.0 then. Episodes last 100 steps (time limit of
+the registration: ``truncated`` at the limit); the episode never terminates early.
+
+**Geometry.** The gripper starts at a fixed height above the table (ball height, so it can push), over the
+centre of the work area ``c`` (FetchPush's start position). The goals are the corners ``c + (±0.15, ±0.15)``
+on the table. The ball starts uniformly in ``c + [-0.1, 0.1]^2``, at least 0.07 m from the gripper; it is
+then at least 0.07 m from every goal, so never inside one.
+
+**Actions.** ``Box(-1, 1, (2,))``: the end effector's (x, y) displacement target; 1.0 is 5 cm per step (the
+Fetch scaling, 25 Hz). Height and gripper are held (the gripper is closed, its height is servoed back to the
+start height every step). Out-of-range actions are clipped, as in Fetch; a wrong shape or a non-finite value
+is a ``ValueError``.
+
+**Observations.** The 25-D Fetch observation (gripper position, ball position, ball relative to gripper,
+finger positions, ball rotation, ball linear and angular velocity relative to the gripper, gripper velocity,
+finger velocities; velocities times the 0.04 s step) followed by the four goal positions (12-D): 37-D.
+The goal variant's ``observation`` is the 25-D part; ``desired_goal`` is the four goals (12-D) and
+``achieved_goal`` the ball position repeated four times (12-D), so HER's relabelling (desired := a later
+achieved) stays a valid goal set and the reward of pairs is the same rule.
+
+**Teachers** read the simulator through :meth:`RobotPushMultiGoalEnv.push_state` (reach it with
+``env.unwrapped.push_state()``), not private attributes.
+
+**Rendering.** ``render_mode="rgb_array"`` works headless with ``MUJOCO_GL=egl`` (or ``osmesa`` with
+libosmesa6 installed); the default view is the fixed top camera ``"top"`` over the table (ball red, goals
+green discs).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils.ezpickle import EzPickle
+from gymnasium_robotics.envs.fetch import MujocoFetchEnv
+
+MODEL_XML_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets", "robot_push_multi.xml")
+
+#: Half the side of the square whose corners are the goals, around the gripper's start (m).
+GOAL_OFFSET = 0.15
+#: Half the side of the square the ball starts in (m).
+BALL_RANGE = 0.10
+#: The ball never starts closer than this to the gripper (m).
+BALL_MIN_GRIPPER_DISTANCE = 0.07
+#: Ball radius, as in the XML (m).
+BALL_RADIUS = 0.025
+#: Action 1.0 moves the end-effector target by this much per step (m), as in Fetch.
+ACTION_SCALE = 0.05
+N_GOALS = 4
+#: The view of ``render()``: from behind the robot's table side, looking down on the table and its goals.
+DEFAULT_CAMERA_CONFIG = {"distance": 1.3, "azimuth": 180.0, "elevation": -65.0, "lookat": np.array([1.3, 0.75, 0.4])}
+N_FETCH_OBS = 25
+
+
+@dataclass(frozen=True)
+class PushState:
+    """
+    What a teacher can read of the simulator (world frame, metres and m/s).
+
+    :param gripper_pos: the gripper's grip point, (3,)
+    :param gripper_vel: its linear velocity, (3,)
+    :param ball_pos: the ball's centre, (3,)
+    :param ball_vel: its linear velocity, (3,)
+    :param goals: the four goal positions, (4, 3)
+    :param contact: whether any part of the gripper touches the ball
+    :param goal_index: the goal the ball is at (within the success distance), or ``None``
+    :param distance_threshold: the success distance (m)
+    """
+
+    gripper_pos: np.ndarray
+    gripper_vel: np.ndarray
+    ball_pos: np.ndarray
+    ball_vel: np.ndarray
+    goals: np.ndarray
+    contact: bool
+    goal_index: int | None
+    distance_threshold: float
+
+
+def _min_goal_distance(achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
+    """Distance to the nearest goal, for (..., 12) achieved and desired goals (pairs of 3-D points)."""
+    achieved = np.asarray(achieved_goal, dtype=np.float64).reshape(*np.shape(achieved_goal)[:-1], N_GOALS, 3)
+    desired = np.asarray(desired_goal, dtype=np.float64).reshape(*np.shape(desired_goal)[:-1], N_GOALS, 3)
+    return np.linalg.norm(achieved - desired, axis=-1).min(axis=-1)
+
+
+class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
+    """
+    Robot Push Multi as a Gymnasium-Robotics ``GoalEnv`` (see the module docstring for the task).
+
+    :param distance_threshold: success distance between the ball's centre and a goal (m)
+    :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``
+    :param width: width of rendered frames
+    :param height: height of rendered frames
+    """
+
+    def __init__(self, distance_threshold: float = 0.05, **kwargs: Any):
+        if not distance_threshold > 0:
+            raise ValueError(f"distance_threshold must be positive (metres), got {distance_threshold!r}.")
+        initial_qpos = {
+            "robot0:slide0": 0.405,
+            "robot0:slide1": 0.48,
+            "robot0:slide2": 0.0,
+            "object0:joint": [1.25, 0.53, 0.425, 1.0, 0.0, 0.0, 0.0],
+        }
+        super().__init__(
+            model_path=MODEL_XML_PATH,
+            has_object=True,
+            block_gripper=True,
+            n_substeps=20,
+            gripper_extra_height=0.0,
+            target_in_the_air=False,
+            target_offset=0.0,
+            obj_range=BALL_RANGE,
+            target_range=GOAL_OFFSET,
+            distance_threshold=distance_threshold,
+            initial_qpos=initial_qpos,
+            reward_type="sparse",
+            default_camera_config={
+                "distance": 1.3,
+                "azimuth": 180.0,
+                "elevation": -65.0,
+                "lookat": np.array([1.3, 0.75, 0.4]),
+            },
+            **kwargs,
+        )
+        EzPickle.__init__(self, distance_threshold=distance_threshold, **kwargs)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        centre = self.initial_gripper_xpos[:2]
+        corners = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype=np.float64) * GOAL_OFFSET
+        self.goal_positions = np.column_stack([centre + corners, np.full(N_GOALS, self.height_offset)])
+        self.goal = self.goal_positions.ravel().copy()
+        self._gripper_geoms = {
+            geom
+            for geom in range(self.model.ngeom)
+            if self._mujoco.mj_id2name(self.model, self._mujoco.mjtObj.mjOBJ_BODY, self.model.geom_bodyid[geom])
+            in ("robot0:gripper_link", "robot0:r_gripper_finger_link", "robot0:l_gripper_finger_link")
+        }
+        self._ball_geom = self._mujoco.mj_name2id(self.model, self._mujoco.mjtObj.mjOBJ_GEOM, "object0")
+
+    # ---------------------------------------------------------------- GoalEnv
+
+    def compute_reward(self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any) -> np.ndarray:
+        """0 where the ball is within the success distance of any goal, -1 elsewhere; vectorized over leading axes."""
+        return -(_min_goal_distance(achieved_goal, desired_goal) > self.distance_threshold).astype(np.float32)
+
+    def _is_success(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
+        return (_min_goal_distance(achieved_goal, desired_goal) <= self.distance_threshold).astype(np.float32)
+
+    def _sample_goal(self) -> np.ndarray:
+        return self.goal_positions.ravel().copy()
+
+    def _get_obs(self) -> dict[str, np.ndarray]:
+        obs = super()._get_obs()
+        obs["achieved_goal"] = np.tile(obs["achieved_goal"], N_GOALS)
+        return obs
+
+    # ---------------------------------------------------------------- dynamics
+
+    def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        action = np.asarray(action, dtype=np.float64)
+        if action.shape != self.action_space.shape:
+            raise ValueError(
+                f"RobotPushMulti takes actions of shape {self.action_space.shape} (x, y displacement), "
+                f"got shape {action.shape}."
+            )
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"RobotPushMulti got a non-finite action {action}: check the policy's outputs.")
+        obs, reward, terminated, truncated, info = super().step(action)
+        return obs, float(reward), terminated, truncated, info
+
+    def _set_action(self, action: np.ndarray) -> None:
+        # Height held: servo back to the start height; gripper held closed (block_gripper).
+        dz = np.clip(
+            (self.initial_gripper_xpos[2] - self._utils.get_site_xpos(self.model, self.data, "robot0:grip")[2]) / ACTION_SCALE,
+            -1,
+            1,
+        )
+        super()._set_action(np.array([action[0], action[1], dz, 0.0]))
+
+    def _reset_sim(self) -> bool:
+        super()._reset_sim()  # Fetch's reset (its own object placement is replaced below)
+        centre = self.initial_gripper_xpos[:2]
+        while True:
+            ball_xy = centre + self.np_random.uniform(-BALL_RANGE, BALL_RANGE, size=2)
+            if np.linalg.norm(ball_xy - centre) >= BALL_MIN_GRIPPER_DISTANCE:
+                break
+        qpos = self._utils.get_joint_qpos(self.model, self.data, "object0:joint")
+        qpos[:2] = ball_xy
+        qpos[2] = self.height_offset
+        self._utils.set_joint_qpos(self.model, self.data, "object0:joint", qpos)
+        self._mujoco.mj_forward(self.model, self.data)
+        return True
+
+    def _render_callback(self) -> None:
+        for k, goal in enumerate(self.goal_positions):
+            site = self._mujoco.mj_name2id(self.model, self._mujoco.mjtObj.mjOBJ_SITE, f"goal{k}")
+            body_pos = self.data.site_xpos[site] - self.model.site_pos[site]
+            self.model.site_pos[site] = goal - body_pos - np.array([0.0, 0.0, BALL_RADIUS - 0.001])
+        self._mujoco.mj_forward(self.model, self.data)
+
+    # ---------------------------------------------------------------- teachers' interface
+
+    def push_state(self) -> PushState:
+        """The simulator state teachers read (see :class:`PushState`)."""
+        ball_pos = self._utils.get_site_xpos(self.model, self.data, "object0").copy()
+        distances = np.linalg.norm(self.goal_positions - ball_pos, axis=1)
+        nearest = int(np.argmin(distances))
+        contact = any(
+            {int(c.geom1), int(c.geom2)} & self._gripper_geoms and self._ball_geom in (c.geom1, c.geom2)
+            for c in self.data.contact[: self.data.ncon]
+        )
+        return PushState(
+            gripper_pos=self._utils.get_site_xpos(self.model, self.data, "robot0:grip").copy(),
+            gripper_vel=self._utils.get_site_xvelp(self.model, self.data, "robot0:grip").copy(),
+            ball_pos=ball_pos,
+            ball_vel=self._utils.get_site_xvelp(self.model, self.data, "object0").copy(),
+            goals=self.goal_positions.copy(),
+            contact=bool(contact),
+            goal_index=nearest if distances[nearest] <= self.distance_threshold else None,
+            distance_threshold=float(self.distance_threshold),
+        )
+
+    def set_ball_position(self, xy: np.ndarray) -> None:
+        """Place the ball at rest at ``xy`` on the table (for tests and scripted set-ups)."""
+        qpos = self._utils.get_joint_qpos(self.model, self.data, "object0:joint")
+        qpos[:2], qpos[2], qpos[3:] = np.asarray(xy, dtype=np.float64), self.height_offset, [1.0, 0.0, 0.0, 0.0]
+        self._utils.set_joint_qpos(self.model, self.data, "object0:joint", qpos)
+        self._utils.set_joint_qvel(self.model, self.data, "object0:joint", np.zeros(6))
+        self._mujoco.mj_forward(self.model, self.data)
+
+
+class RobotPushMultiEnv(gym.Env):
+    """
+    Robot Push Multi with a flat 37-D ``Box`` observation: the 25-D Fetch observation, then the four goals.
+
+    It runs a :class:`RobotPushMultiGoalEnv` (``self.task``) and flattens its observations. It is a plain
+    ``gym.Env`` on purpose, not a wrapper: it has no ``compute_reward``, so SB3 and the zoo do not take it
+    for a goal-conditioned env. Takes the keyword arguments of :class:`RobotPushMultiGoalEnv`.
+    """
+
+    metadata = RobotPushMultiGoalEnv.metadata
+
+    def __init__(self, **kwargs: Any):
+        self.task = RobotPushMultiGoalEnv(**kwargs)
+        self.action_space = self.task.action_space
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(N_FETCH_OBS + 3 * N_GOALS,), dtype=np.float64)
+        self.render_mode = self.task.render_mode
+
+    @staticmethod
+    def flatten(observation: dict[str, np.ndarray]) -> np.ndarray:
+        """The flat observation of a goal-variant observation."""
+        return np.concatenate([observation["observation"], observation["desired_goal"]])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        obs, info = self.task.reset(seed=seed, options=options)
+        return self.flatten(obs), info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.task.step(action)
+        return self.flatten(obs), reward, terminated, truncated, info
+
+    def render(self) -> Any:
+        return self.task.render()
+
+    def close(self) -> None:
+        self.task.close()
+
+    def push_state(self) -> PushState:
+        """The simulator state teachers read (see :class:`PushState`)."""
+        return self.task.push_state()
+
+    def set_ball_position(self, xy: np.ndarray) -> None:
+        """Place the ball at rest at ``xy`` on the table (for tests and scripted set-ups)."""
+        self.task.set_ball_position(xy)
+
+    @property
+    def goal_positions(self) -> np.ndarray:
+        """The four goals, (4, 3)."""
+        return self.task.goal_positions
+
+    @property
+    def initial_gripper_xpos(self) -> np.ndarray:
+        """Where the gripper starts (the centre of the work area), (3,)."""
+        return self.task.initial_gripper_xpos
+
+
+def split_flat_observation(obs: np.ndarray) -> dict[str, np.ndarray]:
+    """Name the parts of a flat observation (or a batch of them): gripper, ball, relative position, goals."""
+    obs = np.asarray(obs)
+    return {
+        "gripper_pos": obs[..., 0:3],
+        "ball_pos": obs[..., 3:6],
+        "ball_rel_pos": obs[..., 6:9],
+        "goals": obs[..., N_FETCH_OBS:].reshape(*obs.shape[:-1], N_GOALS, 3),
+    }
+
+
+class RobotPushMultiExpert:
+    """
+    A scripted controller for ``RobotPushMulti-v0`` (flat observations): it moves behind the ball, on the far
+    side from the goal nearest the ball, and pushes it in, slowing down as the ball nears the goal.
+
+    Usable as ``expert(obs) -> action`` and, like an SB3 model, as ``expert.predict(obs, deterministic=True)``;
+    both take one observation or a batch.
+
+    :param behind: how far behind the ball's centre the gripper lines up (m)
+    :param clearance: lateral distance kept from the ball while going around it (m)
+    :param push_speed: action magnitude while pushing far from the goal
+    """
+
+    def __init__(self, behind: float = 0.055, clearance: float = 0.09, push_speed: float = 0.6):
+        self.behind = behind
+        self.clearance = clearance
+        self.push_speed = push_speed
+
+    def _act(self, obs: np.ndarray) -> np.ndarray:
+        parts = split_flat_observation(obs)
+        grip, ball, goals = parts["gripper_pos"][:2], parts["ball_pos"][:2], parts["goals"][:, :2]
+        goal = goals[np.argmin(np.linalg.norm(goals - ball, axis=1))]
+        to_goal = goal - ball
+        distance = np.linalg.norm(to_goal)
+        u = to_goal / max(distance, 1e-9)
+        perp = np.array([-u[1], u[0]])
+        rel = grip - ball
+        along, lateral = float(rel @ u), float(rel @ perp)
+        side = 1.0 if lateral >= 0 else -1.0
+        if along > -0.5 * self.behind and abs(lateral) < self.clearance * 0.8:
+            # In front of or beside the ball: step out sideways first, without touching it.
+            target = ball + side * self.clearance * perp + max(along, 0.0) * u
+            gain = 1.0
+        elif along > -0.8 * self.behind or abs(lateral) > 0.012:
+            # Line up behind the ball.
+            target = ball - self.behind * u
+            gain = 1.0
+        else:
+            # Push through the ball towards the goal, more gently as it gets close.
+            target = ball + 0.05 * u
+            gain = float(np.clip(self.push_speed * distance / 0.1, 0.15, self.push_speed))
+        action = (target - grip) / ACTION_SCALE
+        norm = np.linalg.norm(action)
+        if norm > gain:
+            action *= gain / norm
+        return action.astype(np.float32)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs)
+        if obs.ndim == 1:
+            return self._act(obs)
+        return np.stack([self._act(o) for o in obs])
+
+    def predict(
+        self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> tuple[np.ndarray, None]:
+        """SB3-style: ``(action, None)``; the expert is deterministic."""
+        return self(observation), None
