@@ -93,10 +93,10 @@ class PushState:
 
 
 def _min_goal_distance(achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
-    """Distance to the nearest goal, for (..., 12) achieved and desired goals (pairs of 3-D points)."""
-    achieved = np.asarray(achieved_goal, dtype=np.float64).reshape(*np.shape(achieved_goal)[:-1], N_GOALS, 3)
-    desired = np.asarray(desired_goal, dtype=np.float64).reshape(*np.shape(desired_goal)[:-1], N_GOALS, 3)
-    return np.linalg.norm(achieved - desired, axis=-1).min(axis=-1)
+    """Distance to the nearest goal, for (..., 12) achieved and desired goals (four pairs of 3-D points)."""
+    gap = np.asarray(achieved_goal, dtype=np.float64) - np.asarray(desired_goal, dtype=np.float64)
+    squared = np.square(gap).reshape(*gap.shape[:-1], N_GOALS, 3).sum(axis=-1)
+    return np.sqrt(squared.min(axis=-1))
 
 
 class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
@@ -236,12 +236,20 @@ class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
             distance_threshold=float(self.distance_threshold),
         )
 
-    def set_ball_position(self, xy: np.ndarray) -> None:
-        """Place the ball at rest at ``xy`` on the table (for tests and scripted set-ups)."""
+    def set_ball_position(self, xy: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """
+        Place the ball at ``xy`` on the table (for tests and scripted set-ups).
+
+        :param xy: the ball's (x, y) in the world frame (m)
+        :param velocity: its horizontal (x, y) velocity (m/s); at rest if ``None``
+        """
         qpos = self._utils.get_joint_qpos(self.model, self.data, "object0:joint")
         qpos[:2], qpos[2], qpos[3:] = np.asarray(xy, dtype=np.float64), self.height_offset, [1.0, 0.0, 0.0, 0.0]
         self._utils.set_joint_qpos(self.model, self.data, "object0:joint", qpos)
-        self._utils.set_joint_qvel(self.model, self.data, "object0:joint", np.zeros(6))
+        qvel = np.zeros(6)
+        if velocity is not None:
+            qvel[:2] = velocity
+        self._utils.set_joint_qvel(self.model, self.data, "object0:joint", qvel)
         self._mujoco.mj_forward(self.model, self.data)
 
 
@@ -286,9 +294,9 @@ class RobotPushMultiEnv(gym.Env):
         """The simulator state teachers read (see :class:`PushState`)."""
         return self.task.push_state()
 
-    def set_ball_position(self, xy: np.ndarray) -> None:
-        """Place the ball at rest at ``xy`` on the table (for tests and scripted set-ups)."""
-        self.task.set_ball_position(xy)
+    def set_ball_position(self, xy: np.ndarray, velocity: np.ndarray | None = None) -> None:
+        """Place the ball at ``xy`` on the table, at rest or with a horizontal ``velocity`` (m/s)."""
+        self.task.set_ball_position(xy, velocity)
 
     @property
     def goal_positions(self) -> np.ndarray:

@@ -21,7 +21,9 @@ class Teacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
     through untouched.
 
     A new teacher is a subclass that implements :meth:`feedback`, or a plain function given to
-    :class:`CallableTeacher`.
+    :class:`CallableTeacher`. A subclass with parameters of its own records them first, so that
+    ``gym.make(env.spec)`` rebuilds it: ``gym.utils.RecordConstructorArgs.__init__(self, **its_kwargs)``, then
+    ``super().__init__(env, key=key)``.
 
     >>> import gymnasium as gym
     >>> from sb3_cair.teachers import CallableTeacher
@@ -55,7 +57,7 @@ class Teacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
         :param info: the step's info (before the feedback is written)
         :return: -1, 0 (silent) or +1
         """
-        raise NotImplementedError(f"{type(self).__name__} must implement feedback()")
+        raise NotImplementedError(f"{type(self).__name__} must implement feedback()")  # the abstract method
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)
@@ -83,8 +85,8 @@ class CallableTeacher(Teacher):
     def __init__(self, env: gym.Env, fn: FeedbackFn, key: str = FEEDBACK_KEY):
         if not callable(fn):
             raise TypeError(f"fn must be callable as fn(obs, action, reward, next_obs, terminated, info), got {fn!r}.")
-        super().__init__(env, key=key)
         gym.utils.RecordConstructorArgs.__init__(self, fn=fn, key=key)
+        super().__init__(env, key=key)
         self.fn = fn
 
     def feedback(

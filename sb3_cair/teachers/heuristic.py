@@ -19,6 +19,12 @@ def _require_observation_shape(env: gym.Env, shape: tuple[int, ...], teacher: st
         raise ValueError(f"{teacher} teaches {task} (a Box observation of shape {shape}); got the observation space {space}.")
 
 
+def _require_env_id(env: gym.Env, prefix: str, teacher: str) -> None:
+    env_id = env.spec.id if env.spec is not None else None
+    if env_id is not None and not env_id.startswith(prefix):
+        raise ValueError(f"{teacher} teaches {prefix}*, not {env_id}: choose a teacher for this task (see sb3_cair.teachers).")
+
+
 class PendulumTeacher(Teacher):
     """
     A swing-up teacher for Gymnasium's ``Pendulum-v1``, for quick checks of the CAIR wiring. It judges only the
@@ -40,8 +46,8 @@ class PendulumTeacher(Teacher):
 
     def __init__(self, env: gym.Env, upright_cos: float = 0.8, damping: float = 0.3, key: str = FEEDBACK_KEY):
         _require_observation_shape(env, (3,), "PendulumTeacher", "Pendulum-v1")
-        super().__init__(env, key=key)
         gym.utils.RecordConstructorArgs.__init__(self, upright_cos=upright_cos, damping=damping, key=key)
+        super().__init__(env, key=key)
         self.upright_cos = upright_cos
         self.damping = damping
         self.gravity = float(getattr(env.unwrapped, "g", 10.0))
@@ -59,3 +65,116 @@ class PendulumTeacher(Teacher):
     ) -> int:
         torque = float(np.asarray(action).reshape(-1)[0])
         return 1 if torque * self.wanted_direction(obs) > 0 else -1
+
+
+class SeeableTeacher(Teacher):
+    """
+    The "seeable" teacher for ``BipedalWalker-v3`` (the paper's; rule and thresholds from the authors' code).
+    On the observation after the step, it gives +1 when the walker visibly walks, else -1:
+
+    - it moves forward at a human-perceptible speed: ``obs[2] > min_speed`` (scaled hull x-velocity),
+    - it is not dropping: ``obs[3] > min_vertical_speed`` (scaled hull y-velocity),
+    - one leg is off the ground: ``obs[8] == 0 or obs[13] == 0`` (leg ground contacts), if
+      ``require_leg_off_ground``,
+    - it has not fallen: ``reward > fall_reward`` (a fall gives -100).
+
+    Feedback on every step.
+
+    :param env: a ``BipedalWalker-v3`` (or ``BipedalWalkerHardcore-v3``) environment
+    :param min_speed: forward-speed threshold (0.1)
+    :param min_vertical_speed: vertical-speed threshold (-0.1)
+    :param require_leg_off_ground: whether one leg must be off the ground (True)
+    :param fall_reward: rewards at or below this count as a fall (-90)
+    :param key: the ``info`` key to write
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        min_speed: float = 0.1,
+        min_vertical_speed: float = -0.1,
+        require_leg_off_ground: bool = True,
+        fall_reward: float = -90.0,
+        key: str = FEEDBACK_KEY,
+    ):
+        _require_observation_shape(env, (24,), "SeeableTeacher", "BipedalWalker-v3")
+        _require_env_id(env, "BipedalWalker", "SeeableTeacher")
+        gym.utils.RecordConstructorArgs.__init__(
+            self,
+            min_speed=min_speed,
+            min_vertical_speed=min_vertical_speed,
+            require_leg_off_ground=require_leg_off_ground,
+            fall_reward=fall_reward,
+            key=key,
+        )
+        super().__init__(env, key=key)
+        self.min_speed = min_speed
+        self.min_vertical_speed = min_vertical_speed
+        self.require_leg_off_ground = require_leg_off_ground
+        self.fall_reward = fall_reward
+
+    def feedback(
+        self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]
+    ) -> int:
+        walking = (
+            next_obs[2] > self.min_speed
+            and next_obs[3] > self.min_vertical_speed
+            and (not self.require_leg_off_ground or next_obs[8] == 0 or next_obs[13] == 0)
+            and float(reward) > self.fall_reward
+        )
+        return 1 if walking else -1
+
+
+class PushTeacher(Teacher):
+    """
+    The "push" teacher for Robot Push Multi: +1 while the robot pushes the ball, -1 otherwise.
+
+    "Pushing", read from the simulator after the step (:meth:`RobotPushMultiGoalEnv.push_state`): the gripper
+    touches the ball, or the ball moves (horizontal speed above ``min_ball_speed``) while the gripper is next
+    to it (horizontal distance between the gripper and the ball's centre below ``near_distance``).
+
+    :param env: a ``RobotPushMulti-v0`` or ``RobotPushMultiGoal-v0`` environment
+    :param min_ball_speed: ball speed that counts as moving (m/s; 0.02)
+    :param near_distance: gripper-to-ball-centre distance that counts as next to it (m; 0.06, the ball's
+        radius 0.025 plus the fingers' half width and a margin)
+    :param key: the ``info`` key to write
+    """
+
+    def __init__(self, env: gym.Env, min_ball_speed: float = 0.02, near_distance: float = 0.06, key: str = FEEDBACK_KEY):
+        if not callable(getattr(env.unwrapped, "push_state", None)):
+            raise ValueError(
+                f"{type(self).__name__} teaches Robot Push Multi (an env with push_state()), "
+                f"not {env.spec.id if env.spec else env}: choose a teacher for this task (see sb3_cair.teachers)."
+            )
+        gym.utils.RecordConstructorArgs.__init__(self, min_ball_speed=min_ball_speed, near_distance=near_distance, key=key)
+        super().__init__(env, key=key)
+        self.min_ball_speed = min_ball_speed
+        self.near_distance = near_distance
+
+    def is_pushing(self) -> bool:
+        """Whether the robot pushes the ball now (see the class docstring)."""
+        state = self.env.unwrapped.push_state()  # type: ignore[attr-defined]
+        if state.contact:
+            return True
+        near = np.linalg.norm(state.gripper_pos[:2] - state.ball_pos[:2]) < self.near_distance
+        return bool(near and np.linalg.norm(state.ball_vel[:2]) > self.min_ball_speed)
+
+    def feedback(
+        self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]
+    ) -> int:
+        return 1 if self.is_pushing() else -1
+
+
+class PushGoalTeacher(PushTeacher):
+    """
+    The "push + goal" (P+G) teacher for Robot Push Multi: :class:`PushTeacher`, plus +1 while the ball is at a
+    goal (within the task's success distance).
+
+    Takes the parameters of :class:`PushTeacher`.
+    """
+
+    def feedback(
+        self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]
+    ) -> int:
+        at_goal = self.env.unwrapped.push_state().goal_index is not None  # type: ignore[attr-defined]
+        return 1 if at_goal or self.is_pushing() else -1

@@ -1,0 +1,125 @@
+"""
+The oracle teacher: a trained (or scripted) policy that approves of actions close to its own.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+
+from sb3_cair.common.feedback import FEEDBACK_KEY
+from sb3_cair.teachers.base import Teacher
+
+PolicyLike = Any  # an SB3 model (has .predict), a path to a saved one, or a callable obs -> action
+
+
+def _load_policy(path: str, algo: str | None) -> Any:
+    if not os.path.exists(path) and not os.path.exists(path + ".zip"):
+        raise ValueError(f"OracleTeacher: no saved model at {path!r}.")
+    import stable_baselines3
+
+    from sb3_cair import CAIR
+
+    classes: dict[str, Any] = {
+        "cair": CAIR,
+        "sac": stable_baselines3.SAC,
+        "td3": stable_baselines3.TD3,
+        "ddpg": stable_baselines3.DDPG,
+    }
+    if algo is not None and algo.lower() not in classes:
+        raise ValueError(f"OracleTeacher: unknown algo {algo!r}; one of {sorted(classes)}.")
+    errors = []
+    for name in [algo.lower()] if algo else list(classes):
+        try:
+            return classes[name].load(path, device="cpu")
+        except Exception as error:
+            errors.append(f"{name}: {type(error).__name__}: {error}"[:200])
+    raise ValueError(f"OracleTeacher: could not load {path!r} as any of {sorted(classes)}:\n" + "\n".join(errors))
+
+
+def _default_policy(env: gym.Env) -> Any:
+    if callable(getattr(env.unwrapped, "push_state", None)) and isinstance(env.observation_space, gym.spaces.Box):
+        from sb3_cair.envs.robot_push_multi import RobotPushMultiExpert
+
+        return RobotPushMultiExpert()
+    raise ValueError(
+        "OracleTeacher needs a policy (an SB3 model, a path to a saved one, or a callable obs -> action); "
+        f"only RobotPushMulti-v0 has a default one (its scripted expert), not {env.spec.id if env.spec else env}."
+    )
+
+
+class OracleTeacher(Teacher):
+    """
+    +1 when the learner's action is within ``tolerance`` of the oracle's action in the same state, else -1.
+
+    Actions are compared in the normalized space (the action bounds mapped to [-1, 1]), dimension by
+    dimension: the action is approved when ``max_i |a_i - a*_i| <= tolerance``. The default 0.2 is a tenth of
+    the range of each dimension. With feedback on every step this is the paper's "superhuman" oracle;
+    composed with :class:`~sb3_cair.teachers.SparseFeedback` it is a sparse one.
+
+    :param env: the environment to teach on
+    :param policy: an SB3 model (anything with ``predict(obs, deterministic=True)``), a path to a saved SB3 model,
+        or a callable ``obs -> action``. ``None`` uses the task's scripted expert (Robot Push Multi only).
+    :param tolerance: largest per-dimension gap (normalized units) still approved
+    :param algo: when ``policy`` is a path: the algorithm that saved it (``"sac"``, ``"td3"``, ``"cair"``, ...);
+        ``None`` tries them in turn
+    :param key: the ``info`` key to write
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        policy: PolicyLike = None,
+        tolerance: float = 0.2,
+        algo: str | None = None,
+        key: str = FEEDBACK_KEY,
+    ):
+        if not isinstance(env.action_space, gym.spaces.Box):
+            raise ValueError(
+                f"OracleTeacher compares continuous actions: the env's action space {env.action_space} is not a Box."
+            )
+        if not tolerance >= 0:
+            raise ValueError(f"tolerance must be >= 0 (normalized action units), got {tolerance!r}.")
+        gym.utils.RecordConstructorArgs.__init__(
+            self, policy=policy, tolerance=tolerance, algo=algo, key=key, _disable_deepcopy=True
+        )
+        super().__init__(env, key=key)
+        if policy is None:
+            policy = _default_policy(env)
+        elif isinstance(policy, (str, os.PathLike)):
+            policy = _load_policy(os.fspath(policy), algo)
+        policy_space = getattr(policy, "action_space", None)
+        if policy_space is not None and (
+            not isinstance(policy_space, gym.spaces.Box)
+            or policy_space.shape != env.action_space.shape
+            or not np.allclose(policy_space.low, env.action_space.low)
+            or not np.allclose(policy_space.high, env.action_space.high)
+        ):
+            raise ValueError(f"The oracle's action space {policy_space} differs from the env's {env.action_space}.")
+        if not (callable(getattr(policy, "predict", None)) or callable(policy)):
+            raise ValueError(f"OracleTeacher's policy must have predict() or be callable obs -> action, got {policy!r}.")
+        self.policy = policy
+        self.tolerance = float(tolerance)
+        self._low, self._high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
+
+    def oracle_action(self, obs: Any) -> np.ndarray:
+        """The oracle's (deterministic) action in ``obs``, in the env's units."""
+        predict: Callable | None = getattr(self.policy, "predict", None)
+        action = predict(obs, deterministic=True)[0] if callable(predict) else self.policy(obs)
+        action = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
+        return action
+
+    def normalize(self, action: Any) -> np.ndarray:
+        """An action mapped from the env's bounds to [-1, 1] (clipped to the bounds first)."""
+        action = np.clip(np.asarray(action, dtype=np.float64), self._low, self._high)
+        return 2.0 * (action - self._low) / (self._high - self._low) - 1.0
+
+    def feedback(
+        self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]
+    ) -> int:
+        gap = np.abs(self.normalize(action) - self.normalize(self.oracle_action(obs)))
+        return 1 if gap.max() <= self.tolerance else -1
