@@ -196,3 +196,17 @@ def test_short_her_and_cair_runs():
     cair = CAIR("MlpPolicy", taught, learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=0)
     cair.learn(300)
     assert her.num_timesteps == cair.num_timesteps == 300 and cair._teach_n_updates > 0
+
+
+def test_observation_parts_match_fetch_exactly():
+    from gymnasium_robotics.envs.fetch import MujocoFetchEnv
+
+    env = gym.make("RobotPushMultiGoal-v0").unwrapped
+    env.reset(seed=0)
+    expert = RobotPushMultiExpert()
+    for _ in range(30):
+        flat = env._get_obs()
+        env.step(expert(np.concatenate([flat["observation"], flat["desired_goal"]])))
+        ours, fetchs = env.generate_mujoco_observations(), MujocoFetchEnv.generate_mujoco_observations(env)
+        for a, b in zip(ours, fetchs, strict=True):
+            np.testing.assert_array_equal(a, b)

@@ -48,6 +48,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils.ezpickle import EzPickle
 from gymnasium_robotics.envs.fetch import MujocoFetchEnv
+from gymnasium_robotics.utils import rotations
 
 MODEL_XML_PATH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets", "robot_push_multi.xml")
 
@@ -164,6 +165,36 @@ class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
 
     def _sample_goal(self) -> np.ndarray:
         return self.goal_positions.ravel().copy()
+
+    def generate_mujoco_observations(self) -> tuple[np.ndarray, ...]:
+        """
+        Fetch's observation parts, computed as Fetch does but reading only the two finger joints (Fetch reads
+        every robot joint to keep the last two), which saves about a fifth of a step. Identical values
+        (tests/test_envs.py compares them with Fetch's own).
+        """
+        utils, model, data = self._utils, self.model, self.data
+        dt = self.n_substeps * model.opt.timestep
+        grip_pos = utils.get_site_xpos(model, data, "robot0:grip")
+        grip_velp = utils.get_site_xvelp(model, data, "robot0:grip") * dt
+        fingers = ("robot0:r_gripper_finger_joint", "robot0:l_gripper_finger_joint")
+        gripper_state = np.array([utils.get_joint_qpos(model, data, name)[0] for name in fingers])
+        gripper_vel = np.array([utils.get_joint_qvel(model, data, name)[0] for name in fingers]) * dt
+        object_pos = utils.get_site_xpos(model, data, "object0")
+        object_rot = rotations.mat2euler(utils.get_site_xmat(model, data, "object0"))
+        object_velp = utils.get_site_xvelp(model, data, "object0") * dt - grip_velp
+        object_velr = utils.get_site_xvelr(model, data, "object0") * dt
+        object_rel_pos = object_pos - grip_pos
+        return (
+            grip_pos,
+            object_pos,
+            object_rel_pos,
+            gripper_state,
+            object_rot,
+            object_velp,
+            object_velr,
+            grip_velp,
+            gripper_vel,
+        )
 
     def _get_obs(self) -> dict[str, np.ndarray]:
         obs = super()._get_obs()
