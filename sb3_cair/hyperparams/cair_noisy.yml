@@ -1,0 +1,26 @@
+# CAIR on Robot Push Multi, with a noisy push teacher: 20% of its signs flipped (consistency C = 0.8).
+# Same learners as the RobotPushMulti-v0 entry of cair.yml; only the teacher differs.
+# python -m sb3_cair.train --algo cair --env RobotPushMulti-v0 -conf cair_noisy
+
+RobotPushMulti-v0:
+  env_wrapper:
+    - sb3_cair.teachers.PushTeacher
+    - sb3_cair.teachers.NoisyFeedback:
+        flip_prob: 0.2
+  monitor_kwargs: dict(info_keywords=('is_success',))
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 1000000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.99
+  tau: 0.005
+  ent_coef: 'auto'
+  kappa: 0.9
+  teach_learning_rate: !!float 1e-3
+  teach_gamma: 0.99
+  teach_ent_coef: 0.1
+  teach_buffer_size: 100000
+  policy_kwargs: "dict(net_arch=[256, 256])"
+

@@ -1,0 +1,193 @@
+"""
+CAIR in rl-zoo3: the zoo's own train / enjoy entry points with ``cair`` in its algorithm table, CAIR's optuna
+search space, and the hyperparameter files shipped with sb3-cair.
+
+    python -m sb3_cair.train --algo cair --env RobotPushMulti-v0 -n 20000 --eval-freq 2000 --seed 1
+    python -m sb3_cair.enjoy --algo cair --env RobotPushMulti-v0 -f logs/ --no-render
+
+Every zoo flag keeps working; the only additions:
+
+- ``--conf-file`` defaults to the shipped ``hyperparams/<algo>.yml`` when it has an entry for the env or the zoo
+  has no file for the algorithm (``cair``); otherwise the zoo's own file (e.g. its tuned SAC entry for
+  BipedalWalker-v3). It also accepts the name of a shipped file (``-conf cair_pg`` for ``hyperparams/cair_pg.yml``);
+- ``env_wrapper`` entries (the teachers) are checked before training starts: an unknown dotted path or a
+  keyword the wrapper does not take is a clear error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import inspect
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+import sb3_cair  # noqa: F401  (registers the tasks)
+from sb3_cair.cair import CAIR
+
+#: The hyperparameter files shipped with the package (the repository's top-level hyperparams/ points here).
+HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
+
+TEACH_PARAMS = ("kappa", "teach_learning_rate", "teach_ent_coef", "one_minus_teach_gamma")
+
+
+def sample_cair_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """CAIR's optuna search space: the zoo's SAC space plus the trust cap and the Teach learner's settings."""
+    from rl_zoo3.hyperparams_opt import sample_sac_params
+
+    hyperparams = sample_sac_params(trial, n_actions, n_envs, additional_args)
+    sampled = {
+        "kappa": trial.suggest_float("kappa", 0.1, 1.0),
+        "teach_learning_rate": trial.suggest_float("teach_learning_rate", 1e-5, 2e-3, log=True),
+        "teach_ent_coef": trial.suggest_float("teach_ent_coef", 0.01, 1.0, log=True),
+        "one_minus_teach_gamma": trial.suggest_float("one_minus_teach_gamma", 0.0001, 0.1, log=True),
+    }
+    trial.set_user_attr("teach_gamma", 1 - sampled["one_minus_teach_gamma"])
+    hyperparams.update(_convert_teach_params(sampled))
+    return hyperparams
+
+
+def _convert_teach_params(sampled: dict[str, Any]) -> dict[str, Any]:
+    converted = {k: v for k, v in sampled.items() if k in TEACH_PARAMS and k != "one_minus_teach_gamma"}
+    if "one_minus_teach_gamma" in sampled:
+        converted["teach_gamma"] = 1 - sampled["one_minus_teach_gamma"]
+    return converted
+
+
+def convert_cair_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
+    """Turn a finished trial's raw parameters into CAIR hyperparameters (the zoo's ``--trial-id``)."""
+    from rl_zoo3.hyperparams_opt import convert_offpolicy_params
+
+    hyperparams = convert_offpolicy_params({k: v for k, v in sampled_params.items() if k not in TEACH_PARAMS})
+    hyperparams.update(_convert_teach_params(sampled_params))
+    return hyperparams
+
+
+def register_cair() -> None:
+    """Add ``cair`` to rl-zoo3's algorithm table and to its optuna samplers (idempotent)."""
+    from rl_zoo3 import hyperparams_opt, utils
+
+    utils.ALGOS["cair"] = CAIR  # the train, enjoy and exp_manager modules share this dict
+    hyperparams_opt.HYPERPARAMS_SAMPLER["cair"] = sample_cair_params
+    hyperparams_opt.HYPERPARAMS_CONVERTER["cair"] = convert_cair_params
+
+
+def _env_key(env_id: str) -> str:
+    from huggingface_sb3 import EnvironmentName
+
+    return EnvironmentName(env_id).gym_id
+
+
+def _load_yaml(path: Path) -> dict[str, Any]:
+    try:
+        with open(path) as f:
+            data = yaml.safe_load(f)
+    except yaml.YAMLError as error:
+        raise ValueError(f"{path} is not valid YAML: {error}") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} must map env ids to hyperparameters, got {type(data).__name__}.")
+    return data
+
+
+def resolve_conf_file(algo: str, env_id: str, conf_file: str | None) -> str | None:
+    """
+    The hyperparameter file to use: ``conf_file`` if it is a path; a shipped file if ``conf_file`` names one
+    (``cair_pg`` or ``cair_pg.yml``); with no ``conf_file``, the shipped ``<algo>.yml`` if it has an entry for
+    ``env_id``, else ``None`` (the zoo's own file).
+    """
+    if conf_file is not None:
+        shipped = HYPERPARAMS_DIR / (conf_file if conf_file.endswith((".yml", ".yaml")) else conf_file + ".yml")
+        if os.path.exists(conf_file):
+            return conf_file
+        if shipped.exists():
+            return str(shipped)
+        if os.sep in conf_file or "." in Path(conf_file).stem:
+            return conf_file  # a path the zoo will report missing, or a Python module it imports
+        available = sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.yml"))
+        raise ValueError(f"No hyperparameter file {conf_file!r}: give a path or one of the shipped files {available}.")
+    shipped = HYPERPARAMS_DIR / f"{algo}.yml"
+    if not shipped.exists():
+        return None
+    import rl_zoo3
+
+    zoo_has_algo = (Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml").exists()
+    if _env_key(env_id) in _load_yaml(shipped) or not zoo_has_algo:
+        return str(shipped)
+    return None
+
+
+def _import_object(dotted: str) -> Any:
+    module_name, _, name = dotted.rpartition(".")
+    try:
+        module = importlib.import_module(module_name)
+        return getattr(module, name)
+    except (ImportError, AttributeError, ValueError):
+        raise ValueError(
+            f"env_wrapper {dotted!r} cannot be imported: check the dotted path (teachers live in sb3_cair.teachers, "
+            "e.g. sb3_cair.teachers.PushTeacher)."
+        ) from None
+
+
+def check_env_wrappers(conf_file: str, env_id: str) -> None:
+    """Check the ``env_wrapper`` entries of ``env_id`` in ``conf_file``: importable, and their kwargs accepted."""
+    if not conf_file.endswith((".yml", ".yaml")) or not os.path.exists(conf_file):
+        return
+    entry = _load_yaml(Path(conf_file)).get(_env_key(env_id))
+    if not isinstance(entry, dict) or entry.get("env_wrapper") is None:
+        return
+    wrappers = entry["env_wrapper"] if isinstance(entry["env_wrapper"], list) else [entry["env_wrapper"]]
+    for wrapper in wrappers:
+        if isinstance(wrapper, dict):
+            if len(wrapper) != 1:
+                raise ValueError(f"Each env_wrapper item is a dotted path or {{path: {{kwargs}}}}, got {wrapper!r}.")
+            ((dotted, kwargs),) = wrapper.items()
+        else:
+            dotted, kwargs = wrapper, {}
+        wrapper_class = _import_object(str(dotted))
+        try:
+            inspect.signature(wrapper_class).bind(None, **(kwargs or {}))
+        except TypeError as error:
+            raise ValueError(
+                f"env_wrapper {dotted} in {conf_file} [{env_id}]: bad keyword arguments {kwargs!r} ({error})."
+            ) from None
+
+
+def _prepare_argv(argv: list[str], check_wrappers: bool) -> list[str]:
+    parser = argparse.ArgumentParser(add_help=False)
+    parser.add_argument("--algo", default="ppo")
+    parser.add_argument("--env", default="CartPole-v1")
+    parser.add_argument("-conf", "--conf-file", default=None)
+    known, _ = parser.parse_known_args(argv)
+    conf_file = resolve_conf_file(known.algo, known.env, known.conf_file)
+    argv = list(argv)
+    if conf_file is not None:
+        if known.conf_file is None:
+            argv += ["--conf-file", conf_file]
+        else:
+            flag = "--conf-file" if "--conf-file" in argv else "-conf"
+            argv[argv.index(flag) + 1] = conf_file
+        if check_wrappers:
+            check_env_wrappers(conf_file, known.env)
+    return argv
+
+
+def train(argv: list[str] | None = None) -> None:
+    """The zoo's ``train`` with CAIR registered (reads ``argv``, default ``sys.argv[1:]``)."""
+    register_cair()
+    from rl_zoo3.train import train as zoo_train
+
+    sys.argv = [sys.argv[0], *_prepare_argv(sys.argv[1:] if argv is None else argv, check_wrappers=True)]
+    zoo_train()
+
+
+def enjoy(argv: list[str] | None = None) -> None:
+    """The zoo's ``enjoy`` with CAIR registered (it reads the hyperparameters saved with the run)."""
+    register_cair()
+    from rl_zoo3.enjoy import enjoy as zoo_enjoy
+
+    sys.argv = [sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
+    zoo_enjoy()

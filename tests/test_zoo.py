@@ -1,0 +1,204 @@
+"""rl-zoo3 integration, tested as the zoo tests itself: the train / enjoy scripts in subprocesses."""
+
+import os
+import subprocess
+import sys
+
+import optuna
+import pytest
+import yaml
+
+from sb3_cair.zoo import HYPERPARAMS_DIR, check_env_wrappers, resolve_conf_file
+
+ENV = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+def run(args, cwd, timeout=300, check=True):
+    result = subprocess.run(
+        [sys.executable, *args], cwd=cwd, env=ENV, capture_output=True, text=True, timeout=timeout, check=False
+    )
+    if check and result.returncode != 0:
+        raise AssertionError(f"{' '.join(args)} failed:\n{result.stdout[-3000:]}\n{result.stderr[-3000:]}")
+    return result
+
+
+def train(tmp_path, algo, env_id, *extra, n=300):
+    return run(
+        [
+            "-m",
+            "sb3_cair.train",
+            "--algo",
+            algo,
+            "--env",
+            env_id,
+            "-n",
+            str(n),
+            "-f",
+            "logs",
+            "--seed",
+            "1",
+            "--eval-freq",
+            "-1",
+            *extra,
+        ],
+        tmp_path,
+    )
+
+
+def entries(conf):
+    return list(yaml.safe_load((HYPERPARAMS_DIR / conf).read_text()))
+
+
+RUNS = (
+    [("cair", env_id, None) for env_id in entries("cair.yml")]
+    + [("cair", "RobotPushMulti-v0", variant) for variant in ["cair_pg", "cair_noisy", "cair_sparse", "cair_oracle"]]
+    + [("sac", "RobotPushMulti-v0", None), ("td3", "RobotPushMulti-v0", None), ("sac", "RobotPushMultiGoal-v0", None)]
+    + [("sac", "RobotPushMultiGoal-v0", "sac_her6")]
+)
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize("algo, env_id, conf", RUNS)
+def test_train_every_entry(tmp_path, algo, env_id, conf):
+    extra = ["-conf", conf] if conf else []
+    train(tmp_path, algo, env_id, *extra)
+    run_dir = tmp_path / "logs" / algo / f"{env_id}_1"
+    assert (run_dir / f"{env_id}.zip").exists()
+    saved = (run_dir / env_id / "config.yml").read_text()  # the zoo writes it with python tags
+    if algo == "cair":
+        assert "env_wrapper" in saved and "sb3_cair.teachers" in saved
+
+
+@pytest.mark.expensive
+def test_enjoy_saved_model(tmp_path):
+    train(tmp_path, "cair", "RobotPushMulti-v0", "-params", "learning_starts:100", "batch_size:64")
+    result = run(
+        ["-m", "sb3_cair.enjoy", "--algo", "cair", "--env", "RobotPushMulti-v0", "-f", "logs", "--no-render", "-n", "150"],
+        tmp_path,
+    )
+    assert "Mean reward" in result.stdout or "Episode Reward" in result.stdout
+
+
+@pytest.mark.expensive
+def test_optimize_two_trials(tmp_path):
+    train(
+        tmp_path,
+        "cair",
+        "Pendulum-v1",
+        "-optimize",
+        "--n-trials",
+        "2",
+        "--n-jobs",
+        "1",
+        "--sampler",
+        "random",
+        "--pruner",
+        "none",
+        "--n-evaluations",
+        "1",
+        "--eval-episodes",
+        "1",
+        "--no-optim-plots",
+        "-params",
+        "learning_starts:100",
+        n=300,
+    )
+    assert list((tmp_path / "logs" / "cair").glob("report_Pendulum-v1_2-trials-300-random-none_*.csv"))
+
+
+@pytest.mark.expensive
+def test_two_workers_share_one_study(tmp_path):
+    storage = str(tmp_path / "cair_study.log")  # an optuna journal file (the zoo's --storage *.log)
+    args = [
+        sys.executable,
+        "-m",
+        "sb3_cair.train",
+        "--algo",
+        "cair",
+        "--env",
+        "Pendulum-v1",
+        "-n",
+        "300",
+        "-f",
+        "logs",
+        "-optimize",
+        "--n-trials",
+        "1",
+        "--n-jobs",
+        "1",
+        "--sampler",
+        "random",
+        "--pruner",
+        "none",
+        "--n-evaluations",
+        "1",
+        "--eval-episodes",
+        "1",
+        "--no-optim-plots",
+        "-params",
+        "learning_starts:100",
+        "--storage",
+        storage,
+        "--study-name",
+        "cair-shared",
+    ]
+    workers = [
+        subprocess.Popen(
+            [*args, "--seed", str(seed)], cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
+        for seed in (1, 2)
+    ]
+    outputs = [w.communicate(timeout=300)[0] for w in workers]
+    assert all(w.returncode == 0 for w in workers), "\n".join(o[-2000:] for o in outputs)
+    from optuna.storages import JournalStorage
+    from optuna.storages.journal import JournalFileBackend
+
+    study = optuna.load_study(study_name="cair-shared", storage=JournalStorage(JournalFileBackend(storage)))
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(complete) == 2 and {"kappa", "teach_learning_rate"} <= set(complete[0].params)
+
+
+def test_conf_file_resolution(tmp_path):
+    assert resolve_conf_file("cair", "RobotPushMulti-v0", None) == str(HYPERPARAMS_DIR / "cair.yml")
+    assert resolve_conf_file("cair", "MountainCarContinuous-v0", None) == str(HYPERPARAMS_DIR / "cair.yml")
+    assert resolve_conf_file("sac", "RobotPushMulti-v0", None) == str(HYPERPARAMS_DIR / "sac.yml")
+    assert resolve_conf_file("sac", "BipedalWalker-v3", None) is None  # the zoo's own tuned entry
+    assert resolve_conf_file("cair", "RobotPushMulti-v0", "cair_pg") == str(HYPERPARAMS_DIR / "cair_pg.yml")
+    own = tmp_path / "mine.yml"
+    own.write_text("Pendulum-v1: {policy: MlpPolicy}\n")
+    assert resolve_conf_file("cair", "Pendulum-v1", str(own)) == str(own)
+    with pytest.raises(ValueError, match="shipped files"):
+        resolve_conf_file("cair", "RobotPushMulti-v0", "cair_nope")
+
+
+def test_repo_hyperparams_are_the_shipped_ones():
+    top = os.path.join(os.path.dirname(__file__), "..", "hyperparams")
+    assert os.path.samefile(os.path.join(top, "cair.yml"), HYPERPARAMS_DIR / "cair.yml")
+
+
+def test_bad_teacher_path_and_kwargs_fail_before_training(tmp_path):
+    bad_path = tmp_path / "bad_path.yml"
+    bad_path.write_text("Pendulum-v1:\n  policy: MlpPolicy\n  env_wrapper:\n    - sb3_cair.teachers.NoSuchTeacher\n")
+    with pytest.raises(ValueError, match="cannot be imported"):
+        check_env_wrappers(str(bad_path), "Pendulum-v1")
+    bad_kwargs = tmp_path / "bad_kwargs.yml"
+    bad_kwargs.write_text(
+        "Pendulum-v1:\n  policy: MlpPolicy\n  env_wrapper:\n    - sb3_cair.teachers.PendulumTeacher\n"
+        "    - sb3_cair.teachers.NoisyFeedback:\n        flip_chance: 0.1\n"
+    )
+    with pytest.raises(ValueError, match="bad keyword arguments"):
+        check_env_wrappers(str(bad_kwargs), "Pendulum-v1")
+    command = ["-m", "sb3_cair.train", "--algo", "cair", "--env", "Pendulum-v1", "-n", "100", "-conf", str(bad_kwargs)]
+    result = run(command, tmp_path, check=False)
+    assert result.returncode != 0 and "flip_chance" in result.stderr and "Log path" not in result.stdout
+
+
+def test_cair_without_teacher_gets_cairs_own_error(tmp_path):
+    conf = tmp_path / "no_teacher.yml"
+    conf.write_text("Pendulum-v1:\n  policy: MlpPolicy\n  n_timesteps: 100\n")
+    result = run(
+        ["-m", "sb3_cair.train", "--algo", "cair", "--env", "Pendulum-v1", "-conf", str(conf), "-f", "logs"],
+        tmp_path,
+        check=False,
+    )
+    assert result.returncode != 0 and "sb3_cair.teachers" in result.stderr and "ValueError" in result.stderr
