@@ -80,17 +80,28 @@ def main() -> None:
         "expert_failures_seeds": [s for s, ok in enumerate(expert_runs) if not ok],
         "random_success_rate": random_rate,
         "episodes": args.episodes,
-        "versions": {"sb3_cair": sb3_cair.__version__, "mujoco": mujoco.__version__,
-                     "gymnasium": gym.__version__, "gymnasium_robotics": gymnasium_robotics.__version__,
-                     "python": platform.python_version()},
+        "versions": {
+            "sb3_cair": sb3_cair.__version__,
+            "mujoco": mujoco.__version__,
+            "gymnasium": gym.__version__,
+            "gymnasium_robotics": gymnasium_robotics.__version__,
+            "python": platform.python_version(),
+        },
         "machine": {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count()},
         "date": time.strftime("%Y-%m-%d"),
     }
     os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
     with open(args.out, "w") as f:
         json.dump(result, f, indent=2)
-    print(json.dumps({k: result[k] for k in ["steps_per_second_median", "ratio_rpm_over_fetchpush",
-                                              "expert_success_rate", "random_success_rate"]}, indent=2))
+    print(
+        json.dumps(
+            {
+                k: result[k]
+                for k in ["steps_per_second_median", "ratio_rpm_over_fetchpush", "expert_success_rate", "random_success_rate"]
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":
