@@ -1,0 +1,117 @@
+"""
+What CAIR's second learner costs: CAIR and SB3's SAC trained in the same process, interleaved, on the same env
+(Robot Push Multi with the push teacher, which SAC ignores), with the same networks, batch, learning rate and
+updates (one gradient step per env step each learner), one torch thread.
+
+    python benchmarks/step_cost.py --repeats 7 --steps 500 --out benchmarks/results/step_cost.json
+
+Reports the wall time per env step of each (after ``learning_starts``), the ratio CAIR / SAC per repeat and
+its median, the parameter counts, the replay buffers' allocated bytes, and the peak resident memory of each
+algorithm trained alone in a fresh subprocess for ``--memory-steps`` steps with the shipped buffer sizes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+COMMON = dict(learning_rate=1e-3, batch_size=256, learning_starts=256, train_freq=1, gradient_steps=1, tau=0.005,
+              gamma=0.99, policy_kwargs=dict(net_arch=[256, 256]), seed=0)  # fmt: skip
+
+
+def make(algo: str, buffer_size: int):
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    import sb3_cair  # noqa: F401
+    from sb3_cair import CAIR
+    from sb3_cair.teachers import PushTeacher
+
+    env = PushTeacher(gym.make("RobotPushMulti-v0"))
+    if algo == "cair":
+        return CAIR("MlpPolicy", env, buffer_size=buffer_size, teach_buffer_size=min(buffer_size, 100_000), **COMMON)
+    return SAC("MlpPolicy", env, buffer_size=buffer_size, **COMMON)
+
+
+def buffer_bytes(model) -> int:
+    buffers = [model.replay_buffer] + ([model.teach_buffer] if hasattr(model, "teach_buffer") else [])
+    return int(sum(v.nbytes for b in buffers for v in vars(b).values() if isinstance(v, np.ndarray)))
+
+
+def memory_only(algo: str, steps: int) -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    import sb3_cair.envs.robot_push_multi  # noqa: F401  (imports MuJoCo, so the baseline below includes it)
+
+    before_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    model = make(algo, buffer_size=1_000_000)
+    model.learn(steps)
+    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(json.dumps({"algo": algo, "peak_rss_mib": round(peak_mib, 1), "peak_rss_before_model_mib": round(before_mib, 1),
+                      "buffer_bytes_allocated": buffer_bytes(model)}))  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--steps", type=int, default=500, help="env steps per timed repeat")
+    parser.add_argument("--memory-steps", type=int, default=2000)
+    parser.add_argument("--out", default="benchmarks/results/step_cost.json")
+    parser.add_argument("--memory-only", choices=["sac", "cair"], help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.memory_only:
+        memory_only(args.memory_only, args.memory_steps)
+        return
+
+    import torch
+
+    torch.set_num_threads(1)
+    models = {"sac": make("sac", 100_000), "cair": make("cair", 100_000)}
+    for model in models.values():
+        model.learn(600)  # past learning_starts; Teach has its batch
+    per_step: dict[str, list[float]] = {"sac": [], "cair": []}
+    for repeat in range(args.repeats):
+        order = ["sac", "cair"] if repeat % 2 == 0 else ["cair", "sac"]
+        for name in order:
+            start = time.perf_counter()
+            models[name].learn(args.steps, reset_num_timesteps=False)
+            per_step[name].append((time.perf_counter() - start) / args.steps)
+    ratios = [c / s for c, s in zip(per_step["cair"], per_step["sac"], strict=True)]
+    memory = {}
+    for name in ("sac", "cair"):
+        out = subprocess.run(
+            [sys.executable, __file__, "--memory-only", name, "--memory-steps", str(args.memory_steps)],
+            capture_output=True, text=True, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"},
+        )  # fmt: skip
+        memory[name] = json.loads(out.stdout.strip().splitlines()[-1])
+    load = os.getloadavg()
+    result = {
+        "command": f"python benchmarks/step_cost.py --repeats {args.repeats} --steps {args.steps} --memory-steps {args.memory_steps}",
+        "seconds_per_step_median": {k: float(np.median(v)) for k, v in per_step.items()},
+        "seconds_per_step_all": per_step,
+        "ratio_cair_over_sac_median": float(np.median(ratios)),
+        "ratio_cair_over_sac_all": ratios,
+        "parameters": {k: int(sum(p.numel() for p in m.policy.parameters())) for k, m in models.items()},
+        "memory": memory,
+        "settings": {k: str(v) for k, v in COMMON.items()} | {"torch_threads": 1, "env": "RobotPushMulti-v0 + PushTeacher"},
+        "load_average_at_end": load,
+        "machine": {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count()},
+        "date": time.strftime("%Y-%m-%d"),
+    }
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump(result, f, indent=2)
+    print(json.dumps({k: result[k] for k in ["seconds_per_step_median", "ratio_cair_over_sac_median", "parameters", "memory"]}, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,236 @@
+"""
+Turn a results folder written by ``benchmarks/run.py`` into a report: learning curves per task against env
+steps and against wall-clock (mean over seeds with 95% stratified-bootstrap confidence bands, rliable), tables
+(RPM: env steps and wall-clock to 50% success, success at checkpoints; BW: return at checkpoints), and the
+command, seeds, versions, CPU and thread settings.
+
+    python benchmarks/summarize.py benchmarks/results/quick            # writes report.md and PNGs there
+
+Success rate (RPM) is the fraction of the evaluation episodes whose last step has ``is_success``; return (BW)
+is the mean evaluation return; evaluations are deterministic (the zoo's EvalCallback). The wall-clock of an
+evaluation point is the training Monitor's elapsed time when the run had taken that many steps (it includes
+the evaluations themselves, for every algorithm alike).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import platform
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+METRIC = {"rpm": ("success rate", "successes"), "bw": ("evaluation return", "results")}
+TASK_NAMES = {"rpm": "Robot Push Multi (RobotPushMulti-v0 / RobotPushMultiGoal-v0)", "bw": "BipedalWalker-v3"}
+
+
+@dataclass
+class Run:
+    task: str
+    row: str
+    seed: int
+    steps: np.ndarray  # evaluation points (env steps)
+    values: np.ndarray  # metric at each point (mean over evaluation episodes)
+    wall: np.ndarray  # training wall-clock at each point (s)
+    wall_total: float
+    command: list[str]
+
+
+def _wall_clock(run_dir: Path, steps: np.ndarray) -> np.ndarray:
+    monitors = sorted(run_dir.glob("*.monitor.csv"))
+    with open(monitors[0]) as f:
+        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
+    lengths = np.cumsum([int(r["l"]) for r in rows]) * len(monitors)  # all envs step together
+    times = np.array([float(r["t"]) for r in rows])
+    index = np.searchsorted(lengths, steps)  # the episode during which the run reached that step
+    return np.where(index < len(times), times[np.minimum(index, len(times) - 1)], np.nan)
+
+
+def load_runs(results: Path) -> list[Run]:
+    runs = []
+    for marker in sorted(results.glob("*/*/seed_*/cell.json")):
+        record = json.loads(marker.read_text())
+        if record.get("status") != "done":
+            continue
+        cell = marker.parent
+        evaluations = next(cell.glob("logs/*/*/evaluations.npz"))
+        data = np.load(evaluations)
+        task = record["row"]["task"]
+        key = METRIC[task][1]
+        values = data[key].mean(axis=1)
+        steps = data["timesteps"]
+        runs.append(
+            Run(task, record["row"]["name"], record["seed"], steps, values, _wall_clock(evaluations.parent, steps),
+                record["wall_seconds"], record["command"])
+        )  # fmt: skip
+    return runs
+
+
+def bootstrap_curve(matrix: np.ndarray, reps: int = 5000) -> tuple[np.ndarray, np.ndarray]:
+    """Mean over runs (rows) at each point (columns), and its 95% stratified-bootstrap interval (rliable)."""
+    from rliable import library as rly
+    from rliable import metrics
+
+    def mean_at_points(scores: np.ndarray) -> np.ndarray:
+        return np.array([metrics.aggregate_mean(scores[..., t]) for t in range(scores.shape[-1])])
+
+    point, interval = rly.get_interval_estimates(
+        {"x": matrix[:, None, :]}, mean_at_points, reps=reps, random_state=np.random.RandomState(0)
+    )
+    return point["x"], interval["x"]
+
+
+def group(runs: list[Run], task: str) -> dict[str, list[Run]]:
+    rows: dict[str, list[Run]] = {}
+    for run in runs:
+        if run.task == task:
+            rows.setdefault(run.row, []).append(run)
+    return rows
+
+
+def _common(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
+    n = min(len(r.steps) for r in runs)
+    return runs[0].steps[:n], np.stack([r.values[:n] for r in runs])
+
+
+def plot_task(task: str, rows: dict[str, list[Run]], out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    label = METRIC[task][0]
+    files = []
+    for axis in ("steps", "wall-clock"):
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        for name, runs in sorted(rows.items()):
+            steps, matrix = _common(runs)
+            if axis == "steps":
+                x = steps
+            else:  # a common time grid, up to the shortest run; each run holds its last evaluation
+                end = min(np.nanmax(r.wall[: len(steps)]) for r in runs)
+                x = np.linspace(0, end, 60)
+                matrix = np.stack(
+                    [[r.values[max(np.searchsorted(r.wall[: len(steps)], t, side="right") - 1, 0)] if t >= r.wall[0] else np.nan
+                      for t in x] for r in runs]
+                )  # fmt: skip
+                keep = ~np.isnan(matrix).any(axis=0)
+                x, matrix = x[keep], matrix[:, keep]
+            mean, interval = bootstrap_curve(matrix)
+            line = ax.plot(x / (60 if axis != "steps" else 1), mean, label=f"{name} (n={len(runs)})")[0]
+            ax.fill_between(x / (60 if axis != "steps" else 1), interval[0], interval[1], alpha=0.2, color=line.get_color())
+        ax.set_xlabel("environment steps" if axis == "steps" else "wall-clock (minutes, one core each)")
+        ax.set_ylabel(f"{label} (mean, 95% bootstrap CI)")
+        ax.set_title(TASK_NAMES[task])
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        name = f"{task}_{'steps' if axis == 'steps' else 'wallclock'}.png"
+        fig.savefig(out / name, dpi=100)
+        plt.close(fig)
+        files.append(name)
+    return files
+
+
+def _ci(values: np.ndarray) -> str:
+    if len(values) == 1:
+        return f"{values[0]:.2f}"
+    mean, interval = bootstrap_curve(np.asarray(values, dtype=float)[:, None])
+    return f"{mean[0]:.2f} [{interval[0][0]:.2f}, {interval[1][0]:.2f}]"
+
+
+def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
+    lines = [
+        "| row | seeds | steps to 50% success (per seed) | wall-clock to 50% (min, per seed) | success at 1/2 budget | success at end |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, runs in sorted(rows.items()):
+        steps, matrix = _common(runs)
+        reached, minutes = [], []
+        for run in runs:
+            hit = np.nonzero(run.values[: len(steps)] >= 0.5)[0]
+            reached.append(f"{int(run.steps[hit[0]]):,}" if len(hit) else f">{int(steps[-1]):,}")
+            minutes.append(f"{run.wall[hit[0]] / 60:.1f}" if len(hit) else "-")
+        half = int(np.argmin(np.abs(steps - steps[-1] / 2)))
+        lines.append(
+            f"| {name} | {len(runs)} | {', '.join(reached)} | {', '.join(minutes)} | "
+            f"{_ci(matrix[:, half])} ({int(steps[half]):,}) | {_ci(matrix[:, -1])} ({int(steps[-1]):,}) |"
+        )
+    return lines
+
+
+def table_bw(rows: dict[str, list[Run]]) -> list[str]:
+    any_steps = _common(next(iter(rows.values())))[0]
+    checkpoints = sorted({int(np.argmin(np.abs(any_steps - any_steps[-1] * f))) for f in (1 / 3, 2 / 3, 1.0)})
+    header = " | ".join(f"return at {int(any_steps[i]):,}" for i in checkpoints)
+    lines = [f"| row | seeds | {header} |", "|---|---|" + "---|" * len(checkpoints)]
+    for name, runs in sorted(rows.items()):
+        _, matrix = _common(runs)
+        cells = " | ".join(_ci(matrix[:, i]) if i < matrix.shape[1] else "-" for i in checkpoints)
+        lines.append(f"| {name} | {len(runs)} | {cells} |")
+    return lines
+
+
+def environment() -> list[str]:
+    import gymnasium
+    import mujoco
+    import rl_zoo3
+    import stable_baselines3
+    import torch
+
+    import sb3_cair
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False).stdout.strip()
+    except OSError:
+        commit = "?"
+    return [
+        f"- sb3-cair {sb3_cair.__version__} (commit {commit}), stable-baselines3 {stable_baselines3.__version__}, "
+        f"rl-zoo3 {rl_zoo3.__version__}, torch {torch.__version__}, gymnasium {gymnasium.__version__}, "
+        f"mujoco {mujoco.__version__}, Python {platform.python_version()}",
+        f"- CPU: {cpu}, {os.cpu_count()} cores; each cell one process with `--num-threads 1` "
+        "(OMP_NUM_THREADS=1), cells two at a time; no GPU",
+    ]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("results", type=Path, help="a profile's folder, e.g. benchmarks/results/quick")
+    args = parser.parse_args(argv)
+    runs = load_runs(args.results)
+    if not runs:
+        print(f"no finished cells under {args.results}")
+        return 1
+    report = [f"# Benchmark report: {args.results.name}", "", f"Generated by `python benchmarks/summarize.py {args.results}`.", ""]
+    for task in ("rpm", "bw"):
+        rows = group(runs, task)
+        if not rows:
+            continue
+        seeds = sorted({r.seed for rs in rows.values() for r in rs})
+        report += [f"## {TASK_NAMES[task]}", "", f"Seeds: {seeds} (the same for every row).", ""]
+        report += table_rpm(rows) if task == "rpm" else table_bw(rows)
+        report += [""] + [f"![{name}]({name})" for name in plot_task(task, rows, args.results)] + [""]
+        report += ["Commands (seed 0 shown; every seed the same but `--seed`):", "", "```"]
+        report += sorted({" ".join(Path(c).name if i == 0 else c for i, c in enumerate(min(rs, key=lambda r: r.seed).command))
+                          for rs in rows.values()})  # fmt: skip
+        report += ["```", "", "Wall-clock per cell (s): " + ", ".join(
+            f"{name} {np.mean([r.wall_total for r in rs]):.0f}" for name, rs in sorted(rows.items())), ""]  # fmt: skip
+    report += ["## Environment", "", *environment(), ""]
+    (args.results / "report.md").write_text("\n".join(report))
+    print("\n".join(report))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
