@@ -11,8 +11,6 @@ fraction of seeded episodes (seeds 0..episodes-1) whose last step has ``is_succe
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import platform
 import time
 
@@ -20,6 +18,7 @@ import gymnasium as gym
 import gymnasium_robotics
 import mujoco
 import numpy as np
+from _common import write_result
 
 import sb3_cair
 from sb3_cair.envs.robot_push_multi import RobotPushMultiExpert
@@ -70,7 +69,7 @@ def main() -> None:
             speeds[env_id].append(steps_per_second(env_id, args.steps, seed=repeat))
     expert = RobotPushMultiExpert()
     expert_rate, expert_runs = success_rate(lambda obs, env: expert(obs), args.episodes)
-    random_rate, random_runs = success_rate(lambda obs, env: env.action_space.sample(), args.episodes)
+    random_rate, _ = success_rate(lambda obs, env: env.action_space.sample(), args.episodes)
     result = {
         "command": "python benchmarks/env_speed.py " + " ".join(f"--{k} {v}" for k, v in vars(args).items()),
         "steps_per_second_median": {k: float(np.median(v)) for k, v in speeds.items()},
@@ -87,20 +86,9 @@ def main() -> None:
             "gymnasium_robotics": gymnasium_robotics.__version__,
             "python": platform.python_version(),
         },
-        "machine": {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count()},
-        "date": time.strftime("%Y-%m-%d"),
     }
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=2)
-    print(
-        json.dumps(
-            {
-                k: result[k]
-                for k in ["steps_per_second_median", "ratio_rpm_over_fetchpush", "expert_success_rate", "random_success_rate"]
-            },
-            indent=2,
-        )
+    write_result(
+        args.out, result, ["steps_per_second_median", "ratio_rpm_over_fetchpush", "expert_success_rate", "random_success_rate"]
     )
 
 

@@ -104,7 +104,7 @@ class Cell:
             sys.executable, "-m", "sb3_cair.train", "--algo", self.row.algo, "--env", self.row.env_id,
             "-n", str(self.budget.steps), "--eval-freq", str(self.budget.eval_freq),
             "--eval-episodes", str(self.budget.eval_episodes), "--n-eval-envs", "1", "--seed", str(self.seed),
-            "-f", str(self.folder / "logs"), "--num-threads", "1", "--verbose", "0",
+            "-f", "logs", "--num-threads", "1", "--verbose", "0",  # run in the cell's folder
         ]  # fmt: skip
         if self.row.conf:
             cmd += ["-conf", self.row.conf]
@@ -186,7 +186,8 @@ def progress(running: dict[int, tuple[Cell, subprocess.Popen]], pending: list[Ce
         left = (cell.budget.steps - steps) / rate if rate > 0 else float("nan")
         eta = fmt_time(left) if left == left else "?"
         lines.append(
-            f"    {cell.label:32s} {steps:>8,}/{cell.budget.steps:,} steps ({100 * steps / cell.budget.steps:3.0f}%), {fmt_time(elapsed)}, ~{eta} left"
+            f"    {cell.label:32s} {steps:>8,}/{cell.budget.steps:,} steps "
+            f"({100 * steps / cell.budget.steps:3.0f}%), {fmt_time(elapsed)}, ~{eta} left"
         )
     if rates and pending:
         mean_rate = max(sum(rates) / len(rates), 1e-9)

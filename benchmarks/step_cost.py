@@ -15,13 +15,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
-import resource
 import subprocess
 import sys
 import time
 
 import numpy as np
+from _common import write_result
 
 COMMON = dict(learning_rate=1e-3, batch_size=256, learning_starts=256, train_freq=1, gradient_steps=1, tau=0.005,
               gamma=0.99, policy_kwargs=dict(net_arch=[256, 256]), seed=0)  # fmt: skip
@@ -46,18 +45,23 @@ def buffer_bytes(model) -> int:
     return int(sum(v.nbytes for b in buffers for v in vars(b).values() if isinstance(v, np.ndarray)))
 
 
+def _peak_rss_mib() -> float:
+    """This process's peak resident memory (VmHWM: unlike ru_maxrss, not inherited from the parent)."""
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmHWM")) / 1024
+
+
 def memory_only(algo: str, steps: int) -> None:
     import torch
 
     torch.set_num_threads(1)
     import sb3_cair.envs.robot_push_multi  # noqa: F401  (imports MuJoCo, so the baseline below includes it)
 
-    before_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    before_mib = _peak_rss_mib()
     model = make(algo, buffer_size=1_000_000)
     model.learn(steps)
-    peak_mib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(json.dumps({"algo": algo, "peak_rss_mib": round(peak_mib, 1), "peak_rss_before_model_mib": round(before_mib, 1),
-                      "buffer_bytes_allocated": buffer_bytes(model)}))  # fmt: skip
+    peak = {"peak_rss_mib": round(_peak_rss_mib(), 1), "peak_rss_before_model_mib": round(before_mib, 1)}
+    print(json.dumps({"algo": algo, **peak, "buffer_bytes_allocated": buffer_bytes(model)}))
 
 
 def main() -> None:
@@ -95,7 +99,8 @@ def main() -> None:
         memory[name] = json.loads(out.stdout.strip().splitlines()[-1])
     load = os.getloadavg()
     result = {
-        "command": f"python benchmarks/step_cost.py --repeats {args.repeats} --steps {args.steps} --memory-steps {args.memory_steps}",
+        "command": f"python benchmarks/step_cost.py --repeats {args.repeats} --steps {args.steps} "
+        f"--memory-steps {args.memory_steps}",
         "seconds_per_step_median": {k: float(np.median(v)) for k, v in per_step.items()},
         "seconds_per_step_all": per_step,
         "ratio_cair_over_sac_median": float(np.median(ratios)),
@@ -104,13 +109,8 @@ def main() -> None:
         "memory": memory,
         "settings": {k: str(v) for k, v in COMMON.items()} | {"torch_threads": 1, "env": "RobotPushMulti-v0 + PushTeacher"},
         "load_average_at_end": load,
-        "machine": {"processor": platform.processor() or platform.machine(), "cpus": os.cpu_count()},
-        "date": time.strftime("%Y-%m-%d"),
     }
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump(result, f, indent=2)
-    print(json.dumps({k: result[k] for k in ["seconds_per_step_median", "ratio_cair_over_sac_median", "parameters", "memory"]}, indent=2))
+    write_result(args.out, result, ["seconds_per_step_median", "ratio_cair_over_sac_median", "parameters", "memory"])
 
 
 if __name__ == "__main__":

@@ -79,69 +79,23 @@ def test_enjoy_saved_model(tmp_path):
     assert "Mean reward" in result.stdout or "Episode Reward" in result.stdout
 
 
+OPTIMIZE = [
+    "-optimize", "--n-jobs", "1", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1",
+    "--eval-episodes", "1", "--no-optim-plots", "-params", "learning_starts:100",
+]  # fmt: skip
+
+
 @pytest.mark.expensive
 def test_optimize_two_trials(tmp_path):
-    train(
-        tmp_path,
-        "cair",
-        "Pendulum-v1",
-        "-optimize",
-        "--n-trials",
-        "2",
-        "--n-jobs",
-        "1",
-        "--sampler",
-        "random",
-        "--pruner",
-        "none",
-        "--n-evaluations",
-        "1",
-        "--eval-episodes",
-        "1",
-        "--no-optim-plots",
-        "-params",
-        "learning_starts:100",
-        n=300,
-    )
+    train(tmp_path, "cair", "Pendulum-v1", *OPTIMIZE, "--n-trials", "2", n=300)
     assert list((tmp_path / "logs" / "cair").glob("report_Pendulum-v1_2-trials-300-random-none_*.csv"))
 
 
 @pytest.mark.expensive
 def test_two_workers_share_one_study(tmp_path):
     storage = str(tmp_path / "cair_study.log")  # an optuna journal file (the zoo's --storage *.log)
-    args = [
-        sys.executable,
-        "-m",
-        "sb3_cair.train",
-        "--algo",
-        "cair",
-        "--env",
-        "Pendulum-v1",
-        "-n",
-        "300",
-        "-f",
-        "logs",
-        "-optimize",
-        "--n-trials",
-        "1",
-        "--n-jobs",
-        "1",
-        "--sampler",
-        "random",
-        "--pruner",
-        "none",
-        "--n-evaluations",
-        "1",
-        "--eval-episodes",
-        "1",
-        "--no-optim-plots",
-        "-params",
-        "learning_starts:100",
-        "--storage",
-        storage,
-        "--study-name",
-        "cair-shared",
-    ]
+    args = [sys.executable, "-m", "sb3_cair.train", "--algo", "cair", "--env", "Pendulum-v1", "-n", "300", "-f", "logs",
+            *OPTIMIZE, "--n-trials", "1", "--storage", storage, "--study-name", "cair-shared"]  # fmt: skip
     workers = [
         subprocess.Popen(
             [*args, "--seed", str(seed)], cwd=tmp_path, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
