@@ -21,11 +21,14 @@ import os
 import platform
 import subprocess
 import sys
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from _common import cpu_name
+
+warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)  # rliable -> arch
 
 METRIC = {"rpm": ("success rate", "successes"), "bw": ("evaluation return", "results")}
 TASK_NAMES = {"rpm": "Robot Push Multi (RobotPushMulti-v0 / RobotPushMultiGoal-v0)", "bw": "BipedalWalker-v3"}
@@ -38,6 +41,7 @@ class Run:
     seed: int
     steps: np.ndarray  # evaluation points (env steps)
     values: np.ndarray  # metric at each point (mean over evaluation episodes)
+    returns: np.ndarray  # mean evaluation return at each point
     wall: np.ndarray  # training wall-clock at each point (s)
     wall_total: float
     command: list[str]
@@ -67,8 +71,8 @@ def load_runs(results: Path) -> list[Run]:
         values = data[key].mean(axis=1)
         steps = data["timesteps"]
         runs.append(
-            Run(task, record["row"]["name"], record["seed"], steps, values, _wall_clock(evaluations.parent, steps),
-                record["wall_seconds"], record["command"])
+            Run(task, record["row"]["name"], record["seed"], steps, values, data["results"].mean(axis=1),
+                _wall_clock(evaluations.parent, steps), record["wall_seconds"], record["command"])
         )  # fmt: skip
     return runs
 
@@ -142,6 +146,7 @@ def plot_task(task: str, rows: dict[str, list[Run]], out: Path) -> list[str]:
 
 
 def _ci(values: np.ndarray) -> str:
+    """Mean and 95% bootstrap interval over runs (just the value for a single run)."""
     if len(values) == 1:
         return f"{values[0]:.2f}"
     mean, interval = bootstrap_curve(np.asarray(values, dtype=float)[:, None])
@@ -151,8 +156,8 @@ def _ci(values: np.ndarray) -> str:
 def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
     lines = [
         "| row | seeds | steps to 50% success (per seed) | wall-clock to 50% (min, per seed) "
-        "| success at 1/2 budget | success at end |",
-        "|---|---|---|---|---|---|",
+        "| success at 1/2 budget | success at end | return at end (-100: never at a goal) |",
+        "|---|---|---|---|---|---|---|",
     ]
     for name, runs in sorted(rows.items()):
         steps, matrix = _common(runs)
@@ -164,7 +169,8 @@ def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
         half = int(np.argmin(np.abs(steps - steps[-1] / 2)))
         lines.append(
             f"| {name} | {len(runs)} | {', '.join(reached)} | {', '.join(minutes)} | "
-            f"{_ci(matrix[:, half])} ({int(steps[half]):,}) | {_ci(matrix[:, -1])} ({int(steps[-1]):,}) |"
+            f"{_ci(matrix[:, half])} ({int(steps[half]):,}) | {_ci(matrix[:, -1])} ({int(steps[-1]):,}) | "
+            f"{_ci(np.array([r.returns[len(steps) - 1] for r in runs]))} |"
         )
     return lines
 
