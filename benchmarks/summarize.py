@@ -177,7 +177,9 @@ def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
 
 def table_bw(rows: dict[str, list[Run]]) -> list[str]:
     any_steps = _common(next(iter(rows.values())))[0]
-    checkpoints = sorted({int(np.argmin(np.abs(any_steps - any_steps[-1] * f))) for f in (1 / 3, 2 / 3, 1.0)})
+    # Half the budget and later: on BipedalWalker-v3 every row (zoo settings) starts learning at 10,000 steps,
+    # so earlier evaluations compare untrained networks.
+    checkpoints = sorted({int(np.argmin(np.abs(any_steps - any_steps[-1] * f))) for f in (0.5, 0.75, 1.0)})
     header = " | ".join(f"return at {int(any_steps[i]):,}" for i in checkpoints)
     lines = [f"| row | seeds | {header} |", "|---|---|" + "---|" * len(checkpoints)]
     for name, runs in sorted(rows.items()):
