@@ -240,8 +240,16 @@ def main(argv: list[str] | None = None) -> int:
         rows = group(runs, task)
         if not rows:
             continue
-        seeds = sorted({r.seed for rs in rows.values() for r in rs})
-        report += [f"## {TASK_NAMES[task]}", "", f"Seeds: {seeds} (the same for every row).", ""]
+        # Compare on the seeds every row has finished, so each row is measured on the same seeds.
+        common = sorted(set.intersection(*({r.seed for r in rs} for rs in rows.values())))
+        extra = sorted({f"{name}/seed_{r.seed}" for name, rs in rows.items() for r in rs if r.seed not in common})
+        rows = {name: [r for r in rs if r.seed in common] for name, rs in rows.items()}
+        report += [f"## {TASK_NAMES[task]}", "", f"Seeds: {common} (the same for every row)."]
+        if extra:
+            report += [f"Finished but left out until every row has them: {', '.join(extra)}."]
+        report += [""]
+        if not common:
+            continue
         report += table_rpm(rows) if task == "rpm" else table_bw(rows)
         report += [""] + [f"![{name}]({name})" for name in plot_task(task, rows, args.results)] + [""]
         report += ["Commands (seed 0 shown; every seed the same but `--seed`):", "", "```"]
