@@ -412,3 +412,10 @@ def test_delayed_feedback_reaches_the_transition_it_is_about():
     actions = model.policy.unscale_action(model.teach_buffer.actions[:n, 0])
     expected = [teacher.feedback(o, a, 0.0, None, False, {}) for o, a in zip(obs, actions, strict=True)]
     np.testing.assert_array_equal(model.teach_buffer.rewards[:n, 0], expected)
+
+
+def test_teacher_without_a_rule_cannot_be_made():
+    from sb3_cair.teachers import Teacher
+
+    with pytest.raises(TypeError, match="abstract"):
+        Teacher(gym.make("Pendulum-v1"))

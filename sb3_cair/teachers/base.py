@@ -4,6 +4,7 @@ The teacher base: a Gymnasium wrapper that writes one feedback value per step in
 
 from __future__ import annotations
 
+import abc
 from collections.abc import Callable
 from typing import Any, SupportsFloat
 
@@ -14,7 +15,7 @@ from sb3_cair.common.feedback import FEEDBACK_KEY, validate_feedback
 FeedbackFn = Callable[[Any, Any, SupportsFloat, Any, bool, dict[str, Any]], int]
 
 
-class Teacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
+class Teacher(gym.Wrapper, gym.utils.RecordConstructorArgs, abc.ABC):
     """
     Base class of teachers. After each step it calls :meth:`feedback` on the transition and writes the
     result, -1 (bad), +1 (good) or 0 (silent), into ``info[key]``. Observation, reward and termination pass
@@ -43,6 +44,7 @@ class Teacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self.key = key
         self._last_obs: Any = None
 
+    @abc.abstractmethod
     def feedback(
         self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]
     ) -> int:
@@ -57,7 +59,6 @@ class Teacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
         :param info: the step's info (before the feedback is written)
         :return: -1, 0 (silent) or +1
         """
-        raise NotImplementedError(f"{type(self).__name__} must implement feedback()")  # the abstract method
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         obs, info = self.env.reset(seed=seed, options=options)

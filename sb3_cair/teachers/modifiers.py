@@ -7,6 +7,7 @@ is left alone.
 
 from __future__ import annotations
 
+import abc
 from collections import deque
 from typing import Any, SupportsFloat
 
@@ -42,7 +43,7 @@ def _has_teacher(env: gym.Env, key: str) -> bool:
     return False
 
 
-class FeedbackModifier(gym.Wrapper, gym.utils.RecordConstructorArgs):
+class FeedbackModifier(gym.Wrapper, gym.utils.RecordConstructorArgs, abc.ABC):
     """
     Base of the modifiers: after each step, :meth:`modify` turns the inner teacher's ``info[key]`` into what the
     learner hears. Its generator ``self.rng`` is reseeded by ``reset(seed=...)``.
@@ -76,9 +77,9 @@ class FeedbackModifier(gym.Wrapper, gym.utils.RecordConstructorArgs):
         :param seeded: whether the reset was given a seed (a fresh, reproducible start, not an auto-reset)
         """
 
+    @abc.abstractmethod
     def modify(self, value: int, info: dict[str, Any]) -> int:
         """What the learner hears when the inner teacher said ``value`` (may also edit ``info``)."""
-        raise NotImplementedError(f"{type(self).__name__} must implement modify()")  # the abstract method
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
