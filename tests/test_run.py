@@ -3,7 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.logger import configure
@@ -49,6 +49,39 @@ def test_logs_teach_and_rollout_keys(tmp_path):
     assert float(last["train/learning_rate"]) == pytest.approx(3e-4)
     assert float(last["train/teach_ent_coef"]) == pytest.approx(0.1)
     assert 0.0 <= float(last["rollout/trust_mean"]) <= 0.9
+
+
+class _EpisodeTrust(BaseCallback):
+    """The mean trust over each episode's acting observations, measured independently of CAIR's logging."""
+
+    def _init_callback(self) -> None:
+        self.values: list[float] = []
+        self.means: list[float] = []
+
+    def _on_step(self) -> bool:
+        # Called after env.step and before the transition is stored: _last_obs is the observation acted on,
+        # and no gradient step has happened since the action was chosen.
+        if self.model.num_timesteps > self.model.learning_starts:
+            self.values.extend(self.model.trust(self.model._last_obs).ravel().tolist())
+        if self.locals["dones"][0]:
+            if self.values:
+                self.means.append(float(np.mean(self.values)))
+            self.values = []
+        return True
+
+
+def test_logged_trust_is_the_trust_acted_on(tmp_path):
+    model = CAIR("MlpPolicy", taught_pendulum(), learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=3)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    callback = _EpisodeTrust()
+    model.learn(600, log_interval=1, callback=callback)  # Pendulum episodes are 200 steps: one log row each
+    import csv
+
+    with open(tmp_path / "progress.csv") as f:
+        logged = [float(row["rollout/trust_mean"]) for row in csv.DictReader(f) if row.get("rollout/trust_mean")]
+    assert len(logged) == len(callback.means) == 3
+    np.testing.assert_allclose(logged, callback.means, rtol=1e-5)
+    assert logged[-1] > 0  # the two actors disagree once trained on different signals
 
 
 def test_callbacks_and_evaluate_policy(tmp_path):

@@ -392,11 +392,14 @@ class CAIR(SAC):
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
     ) -> tuple[np.ndarray, np.ndarray]:
+        # The trust logged is the one the blend computed for this very action (no second forward pass);
+        # before learning_starts SAC samples uniformly and the policy is not asked.
+        self.policy.last_trust = None
         action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
-        if self.num_timesteps >= learning_starts and self.kappa > 0:
-            delta = self.trust(self._last_obs)  # type: ignore[arg-type]
+        delta = self.policy.last_trust
+        if delta is not None and self.kappa > 0:
             self._trust_sum += float(delta.sum())
-            self._trust_count += delta.size
+            self._trust_count += delta.numel()
         return action, buffer_action
 
     def dump_logs(self) -> None:

@@ -106,6 +106,8 @@ class CAIRPolicy(SACPolicy):
     ):
         self._kappa = validate_kappa(kappa)
         self._trust = validate_trust(trust)
+        #: The per-dimension trust computed by the last ``predict`` (detached), or None; read by CAIR's logging.
+        self.last_trust: th.Tensor | None = None
         super().__init__(*args, **kwargs)
 
     @property
@@ -177,7 +179,8 @@ class CAIRPolicy(SACPolicy):
         return self.actor.action_dist.proba_distribution(mean, log_std, **kwargs), delta
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
-        distribution, _ = self.blended_distribution(observation)
+        distribution, delta = self.blended_distribution(observation)
+        self.last_trust = delta.detach()
         return distribution.get_actions(deterministic=deterministic)
 
     def trust(self, observation: PyTorchObs) -> th.Tensor:
