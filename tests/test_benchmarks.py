@@ -38,6 +38,11 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert "torch" in report and "<cell>/logs" in report
     for png in ("rpm_steps.png", "rpm_wallclock.png"):
         assert (tmp_path / "smoke" / png).stat().st_size > 1000
+    # The trust measurement reads the CAIR cell only (SAC has no teacher to trust).
+    run(["benchmarks/trust.py", str(tmp_path / "smoke"), "--steps", "30"])
+    trust = json.loads((tmp_path / "smoke" / "trust.json").read_text())
+    assert list(trust["rows"]) == ["rpm/cair-push"] and trust["cells"][0]["steps"] == 30
+    assert 0.0 <= trust["rows"]["rpm/cair-push"]["trust_mean"] <= trust["cells"][0]["kappa"]
 
 
 @pytest.mark.expensive
