@@ -27,6 +27,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from _common import code_version
+
 HERE = Path(__file__).resolve().parent
 DEFAULT_RESULTS = HERE / "results"
 
@@ -147,10 +149,12 @@ def start(cell: Cell) -> subprocess.Popen:
         shutil.rmtree(cell.folder)
     cell.folder.mkdir(parents=True)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    code = code_version()  # the code the cell is about to import
     (cell.folder / "cell.json").write_text(json.dumps({"status": "running", "command": cell.command()}, indent=1))
     with open(cell.folder / "train.log", "w") as log:  # the child keeps its own handle
         process = subprocess.Popen(cell.command(), stdout=log, stderr=subprocess.STDOUT, env=env, cwd=cell.folder)
     process.started = time.time()  # type: ignore[attr-defined]
+    process.code = code  # type: ignore[attr-defined]
     return process
 
 
@@ -166,6 +170,7 @@ def finish(cell: Cell, process: subprocess.Popen) -> bool:
         "row": cell.row.__dict__,
         "seed": cell.seed,
         "budget": cell.budget.__dict__,
+        "code": process.code,  # type: ignore[attr-defined]
     }
     (cell.folder / "cell.json").write_text(json.dumps(record, indent=1))
     return ok

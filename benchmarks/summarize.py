@@ -9,7 +9,8 @@ command, seeds, versions, CPU and thread settings.
 Success rate (RPM) is the fraction of the evaluation episodes whose last step has ``is_success``; return (BW)
 is the mean evaluation return; evaluations are deterministic (the zoo's EvalCallback). The wall-clock of an
 evaluation point is the training Monitor's elapsed time when the run had taken that many steps (it includes
-the evaluations themselves, for every algorithm alike).
+the evaluations themselves, for every algorithm alike). "At SAC's wall-clock" compares every row at the time the
+fastest SAC seed had finished its budget, each run by its last evaluation by then.
 """
 
 from __future__ import annotations
@@ -19,14 +20,13 @@ import csv
 import json
 import os
 import platform
-import subprocess
 import sys
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from _common import cpu_name
+from _common import code_version, cpu_name
 
 warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)  # rliable -> arch
 
@@ -45,6 +45,8 @@ class Run:
     wall: np.ndarray  # training wall-clock at each point (s)
     wall_total: float
     command: list[str]
+    code: str  # the sb3-cair commit the cell ran ("not recorded" for cells from before run.py kept it)
+    finished: str
 
 
 def _wall_clock(run_dir: Path, steps: np.ndarray) -> np.ndarray:
@@ -72,7 +74,8 @@ def load_runs(results: Path) -> list[Run]:
         steps = data["timesteps"]
         runs.append(
             Run(task, record["row"]["name"], record["seed"], steps, values, data["results"].mean(axis=1),
-                _wall_clock(evaluations.parent, steps), record["wall_seconds"], record["command"])
+                _wall_clock(evaluations.parent, steps), record["wall_seconds"], record["command"],
+                record.get("code", "not recorded"), record.get("finished", "?"))
         )  # fmt: skip
     return runs
 
@@ -153,12 +156,34 @@ def _ci(values: np.ndarray) -> str:
     return f"{mean[0]:.2f} [{interval[0][0]:.2f}, {interval[1][0]:.2f}]"
 
 
+def reference_time(rows: dict[str, list[Run]], reference: str = "sac") -> float | None:
+    """
+    The wall-clock (s) of the reference row's (SB3's SAC, which CAIR extends) earliest final evaluation over its
+    seeds: every row is compared at the time SAC had finished its budget, each run by its last evaluation then.
+    """
+    if reference not in rows:
+        return None
+    return float(min(np.nanmax(r.wall[: len(_common(rows[reference])[0])]) for r in rows[reference]))
+
+
+def _at_time(runs: list[Run], seconds: float) -> str:
+    """Each run's last evaluation by ``seconds`` of training wall-clock; mean and CI over runs."""
+    n = len(_common(runs)[0])
+    values = np.array([_held_values(r, n, np.array([seconds]))[0] for r in runs])
+    return "-" if np.isnan(values).any() else _ci(values)
+
+
 def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
     lines = [
         "| row | seeds | steps to 50% success (per seed) | wall-clock to 50% (min, per seed) "
-        "| success at 1/2 budget | success at end | return at end (-100: never at a goal) |",
-        "|---|---|---|---|---|---|---|",
+        "| success at 1/2 budget | success at end | success, mean of all evaluations "
+        "| return at end (-100: never at a goal) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    t_ref = reference_time(rows)
+    if t_ref is not None:
+        lines[0] += f" success at SAC's wall-clock ({t_ref / 60:.1f} min) |"
+        lines[1] += "---|"
     for name, runs in sorted(rows.items()):
         steps, matrix = _common(runs)
         reached, minutes = [], []
@@ -170,7 +195,8 @@ def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
         lines.append(
             f"| {name} | {len(runs)} | {', '.join(reached)} | {', '.join(minutes)} | "
             f"{_ci(matrix[:, half])} ({int(steps[half]):,}) | {_ci(matrix[:, -1])} ({int(steps[-1]):,}) | "
-            f"{_ci(np.array([r.returns[len(steps) - 1] for r in runs]))} |"
+            f"{_ci(matrix.mean(axis=1))} | {_ci(np.array([r.returns[len(steps) - 1] for r in runs]))} |"
+            + (f" {_at_time(runs, t_ref)} |" if t_ref is not None else "")
         )
     return lines
 
@@ -181,12 +207,35 @@ def table_bw(rows: dict[str, list[Run]]) -> list[str]:
     # so earlier evaluations compare untrained networks.
     checkpoints = sorted({int(np.argmin(np.abs(any_steps - any_steps[-1] * f))) for f in (0.5, 0.75, 1.0)})
     header = " | ".join(f"return at {int(any_steps[i]):,}" for i in checkpoints)
-    lines = [f"| row | seeds | {header} |", "|---|---|" + "---|" * len(checkpoints)]
+    late = checkpoints[0]
+    lines = [
+        f"| row | seeds | {header} | return, mean of the evaluations from {int(any_steps[late]):,} |",
+        "|---|---|" + "---|" * (len(checkpoints) + 1),
+    ]
+    t_ref = reference_time(rows)
+    if t_ref is not None:
+        lines[0] += f" return at SAC's wall-clock ({t_ref / 60:.1f} min) |"
+        lines[1] += "---|"
     for name, runs in sorted(rows.items()):
         _, matrix = _common(runs)
         cells = " | ".join(_ci(matrix[:, i]) if i < matrix.shape[1] else "-" for i in checkpoints)
-        lines.append(f"| {name} | {len(runs)} | {cells} |")
+        lines.append(
+            f"| {name} | {len(runs)} | {cells} | {_ci(matrix[:, late:].mean(axis=1))} |"
+            + (f" {_at_time(runs, t_ref)} |" if t_ref is not None else "")
+        )
     return lines
+
+
+def code_lines(runs: list[Run]) -> list[str]:
+    """Which sb3-cair commits the cells ran, with when they finished."""
+    by_code: dict[str, list[Run]] = {}
+    for run in runs:
+        by_code.setdefault(run.code, []).append(run)
+    return [
+        f"- sb3-cair commit the cells ran: {code} ({len(rs)} cells, finished {min(r.finished for r in rs)} to "
+        f"{max(r.finished for r in rs)})"
+        for code, rs in sorted(by_code.items())
+    ]
 
 
 def environment() -> list[str]:
@@ -199,15 +248,10 @@ def environment() -> list[str]:
     import sb3_cair
 
     cpu = cpu_name()
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False
-        ).stdout.strip()
-    except OSError:
-        commit = "?"
     return [
-        f"- sb3-cair {sb3_cair.__version__} (commit {commit}), stable-baselines3 {stable_baselines3.__version__}, "
-        f"rl-zoo3 {rl_zoo3.__version__}, torch {torch.__version__}, gymnasium {gymnasium.__version__}, "
+        f"- sb3-cair {sb3_cair.__version__} (report made at commit {code_version()}), "
+        f"stable-baselines3 {stable_baselines3.__version__}, rl-zoo3 {rl_zoo3.__version__}, "
+        f"torch {torch.__version__}, gymnasium {gymnasium.__version__}, "
         f"mujoco {mujoco.__version__}, Python {platform.python_version()}",
         f"- CPU: {cpu}, {os.cpu_count()} cores; each cell one process with `--num-threads 1` "
         "(OMP_NUM_THREADS=1), cells two at a time; no GPU",
@@ -256,7 +300,7 @@ def main(argv: list[str] | None = None) -> int:
         report += sorted({_show(min(rs, key=lambda r: r.seed).command) for rs in rows.values()})
         report += ["```", "", "Wall-clock per cell (s): " + ", ".join(
             f"{name} {np.mean([r.wall_total for r in rs]):.0f}" for name, rs in sorted(rows.items())), ""]  # fmt: skip
-    report += ["## Environment", "", *environment(), ""]
+    report += ["## Environment", "", *environment(), *code_lines(runs), ""]
     (args.results / "report.md").write_text("\n".join(report))
     print("\n".join(report))
     return 0

@@ -26,6 +26,8 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert "finished: 2/2 cells done" in out
     cells = sorted(tmp_path.glob("smoke/*/*/seed_*/cell.json"))
     assert len(cells) == 2 and all(json.loads(c.read_text())["status"] == "done" for c in cells)
+    codes = {json.loads(c.read_text())["code"] for c in cells}  # the commit each cell ran
+    assert len(codes) == 1 and codes.pop() not in ("", "?")
     # A finished cell is never rerun; an unfinished one starts again from scratch.
     interrupted = cells[0]
     interrupted.write_text(json.dumps({"status": "running"}))
@@ -35,7 +37,8 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert json.loads(interrupted.read_text())["status"] == "done"
     report = run(["benchmarks/summarize.py", str(tmp_path / "smoke")])
     assert "steps to 50% success" in report and "| cair-push | 1 |" in report and "| sac | 1 |" in report
-    assert "torch" in report and "<cell>/logs" in report
+    assert "torch" in report and "<cell>/logs" in report and "sb3-cair commit the cells ran" in report
+    assert "success, mean of all evaluations" in report
     for png in ("rpm_steps.png", "rpm_wallclock.png"):
         assert (tmp_path / "smoke" / png).stat().st_size > 1000
     # The trust measurement reads the CAIR cell only (SAC has no teacher to trust).
