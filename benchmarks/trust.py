@@ -7,8 +7,9 @@ state visited.
     python benchmarks/trust.py benchmarks/results/quick          # writes trust.json there
 
 Reports, per cell and per row (mean over seeds): the mean trust, the fraction of action dimensions at the cap
-``kappa``, the fraction below 0.1 (acting essentially from Env), and the mean distance between the two
-learners' (pre-squash) means. The teacher wrapper is not needed to act, so the bare task env is used.
+``kappa``, the fraction below 0.1 (acting essentially from Env), the mean distance between the two learners'
+(pre-squash) means, and Env's mean std (the scale the KL measures that distance in). The teacher wrapper is
+not needed to act, so the bare task env is used.
 """
 
 from __future__ import annotations
@@ -49,13 +50,15 @@ def measure(model_path: Path, env_id: str, steps: int, seed: int) -> dict[str, f
     model = CAIR.load(model_path, device="cpu")
     env = gym.make(env_id)
     obs, _ = env.reset(seed=seed)
-    deltas, gaps, episodes = [], [], 1
+    deltas, gaps, stds, episodes = [], [], [], 1
     for _ in range(steps):
         obs_t, _ = model.policy.obs_to_tensor(obs)
         with th.no_grad():
-            mean_env, _, _ = model.actor.get_action_dist_params(obs_t)
+            mean_env, log_std, kwargs = model.actor.get_action_dist_params(obs_t)
+            std_env = model.actor.action_dist.proba_distribution(mean_env, log_std, **kwargs).distribution.stddev
             mean_teach, _, _ = model.teach_actor.get_action_dist_params(obs_t)
         gaps.append(float((mean_teach - mean_env).abs().mean()))
+        stds.append(float(std_env.mean()))
         action, _ = model.predict(obs, deterministic=True)
         deltas.append(model.policy.last_trust.cpu().numpy().ravel())  # the trust of the action just chosen
         obs, _, terminated, truncated, _ = env.step(action)
@@ -71,6 +74,7 @@ def measure(model_path: Path, env_id: str, steps: int, seed: int) -> dict[str, f
         "at_cap_frac": float(np.mean(delta >= kappa - 1e-6)),
         "below_0.1_frac": float(np.mean(delta < 0.1)),
         "mean_gap": float(np.mean(gaps)),
+        "mean_env_std": float(np.mean(stds)),
         "steps": steps,
         "episodes_started": episodes,
     }
@@ -99,8 +103,9 @@ def main(argv: list[str] | None = None) -> int:
         per_cell.append(result)
         by_row.setdefault(row, []).append(result)
         print(f"{row} seed {record['seed']}: trust {result['trust_mean']:.3f}, at kappa {result['at_cap_frac']:.0%}, "
-              f"below 0.1 {result['below_0.1_frac']:.0%}, |mu_teach - mu_env| {result['mean_gap']:.3f}")  # fmt: skip
-    keys = ("trust_mean", "at_cap_frac", "below_0.1_frac", "mean_gap")
+              f"below 0.1 {result['below_0.1_frac']:.0%}, |mu_teach - mu_env| {result['mean_gap']:.3f}, "
+              f"Env std {result['mean_env_std']:.3f}")  # fmt: skip
+    keys = ("trust_mean", "at_cap_frac", "below_0.1_frac", "mean_gap", "mean_env_std")
     rows = {
         row: {"seeds": [r["seed"] for r in results], **{k: float(np.mean([r[k] for r in results])) for k in keys}}
         for row, results in by_row.items()
