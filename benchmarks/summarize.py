@@ -163,7 +163,8 @@ def reference_time(rows: dict[str, list[Run]], reference: str = "sac") -> float 
     """
     if reference not in rows:
         return None
-    return float(min(np.nanmax(r.wall[: len(_common(rows[reference])[0])]) for r in rows[reference]))
+    n = len(_common(rows[reference])[0])
+    return float(min(np.nanmax(r.wall[:n]) for r in rows[reference]))
 
 
 def _at_time(runs: list[Run], seconds: float) -> str:
@@ -173,6 +174,16 @@ def _at_time(runs: list[Run], seconds: float) -> str:
     return "-" if np.isnan(values).any() else _ci(values)
 
 
+def with_reference_column(table: list[str], rows: dict[str, list[Run]], metric: str) -> list[str]:
+    """A task table (header, rule, one line per row in sorted order) with every row at SAC's wall-clock added."""
+    t_ref = reference_time(rows)
+    if t_ref is None:
+        return table
+    cells = [f" {metric} at SAC's wall-clock ({t_ref / 60:.1f} min) |", "---|"]
+    cells += [f" {_at_time(runs, t_ref)} |" for _, runs in sorted(rows.items())]
+    return [line + cell for line, cell in zip(table, cells, strict=True)]
+
+
 def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
     lines = [
         "| row | seeds | steps to 50% success (per seed) | wall-clock to 50% (min, per seed) "
@@ -180,10 +191,6 @@ def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
         "| return at end (-100: never at a goal) |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    t_ref = reference_time(rows)
-    if t_ref is not None:
-        lines[0] += f" success at SAC's wall-clock ({t_ref / 60:.1f} min) |"
-        lines[1] += "---|"
     for name, runs in sorted(rows.items()):
         steps, matrix = _common(runs)
         reached, minutes = [], []
@@ -196,7 +203,6 @@ def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
             f"| {name} | {len(runs)} | {', '.join(reached)} | {', '.join(minutes)} | "
             f"{_ci(matrix[:, half])} ({int(steps[half]):,}) | {_ci(matrix[:, -1])} ({int(steps[-1]):,}) | "
             f"{_ci(matrix.mean(axis=1))} | {_ci(np.array([r.returns[len(steps) - 1] for r in runs]))} |"
-            + (f" {_at_time(runs, t_ref)} |" if t_ref is not None else "")
         )
     return lines
 
@@ -212,17 +218,10 @@ def table_bw(rows: dict[str, list[Run]]) -> list[str]:
         f"| row | seeds | {header} | return, mean of the evaluations from {int(any_steps[late]):,} |",
         "|---|---|" + "---|" * (len(checkpoints) + 1),
     ]
-    t_ref = reference_time(rows)
-    if t_ref is not None:
-        lines[0] += f" return at SAC's wall-clock ({t_ref / 60:.1f} min) |"
-        lines[1] += "---|"
     for name, runs in sorted(rows.items()):
         _, matrix = _common(runs)
         cells = " | ".join(_ci(matrix[:, i]) if i < matrix.shape[1] else "-" for i in checkpoints)
-        lines.append(
-            f"| {name} | {len(runs)} | {cells} | {_ci(matrix[:, late:].mean(axis=1))} |"
-            + (f" {_at_time(runs, t_ref)} |" if t_ref is not None else "")
-        )
+        lines.append(f"| {name} | {len(runs)} | {cells} | {_ci(matrix[:, late:].mean(axis=1))} |")
     return lines
 
 
@@ -294,7 +293,8 @@ def main(argv: list[str] | None = None) -> int:
         report += [""]
         if not common:
             continue
-        report += table_rpm(rows) if task == "rpm" else table_bw(rows)
+        table = table_rpm(rows) if task == "rpm" else table_bw(rows)
+        report += with_reference_column(table, rows, "success" if task == "rpm" else "return")
         report += [""] + [f"![{name}]({name})" for name in plot_task(task, rows, args.results)] + [""]
         report += ["Commands (seed 0 shown; every seed the same but `--seed`):", "", "```"]
         report += sorted({_show(min(rs, key=lambda r: r.seed).command) for rs in rows.values()})
