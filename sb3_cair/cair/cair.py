@@ -21,7 +21,15 @@ from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from stable_baselines3.sac import SAC
 
-from sb3_cair.cair.policies import CAIRPolicy, CnnPolicy, MlpPolicy, MultiInputPolicy, validate_kappa, validate_trust
+from sb3_cair.cair.policies import (
+    CAIRPolicy,
+    CnnPolicy,
+    MlpPolicy,
+    MultiInputPolicy,
+    validate_kappa,
+    validate_trust,
+    validate_trust_filter,
+)
 from sb3_cair.common.buffers import CAIRReplayBuffers, DictFeedbackReplayBuffer, FeedbackReplayBuffer
 from sb3_cair.common.feedback import (
     FEEDBACK_KEY,
@@ -131,12 +139,21 @@ class CAIR(SAC):
     :param use_sde_at_warmup: Whether to use gSDE instead of uniform sampling during the warm up phase
     :param kappa: the maximum trust put in the teacher's policy, in [0, 1] (0.9 in the reference code);
         ``kappa=0`` acts exactly as the Env actor
-    :param trust: how the trust is measured: ``"kl"`` (the paper's KL divergence, default) or
-        ``"reference"`` (the authors' code, which divides by sigma instead of sigma^2); see ``cair_blend``
+    :param trust: how the trust is measured: ``"kl"`` (the paper's KL divergence, default),
+        ``"reference"`` (the authors' code, which divides by sigma instead of sigma^2) or ``"squashed"`` (the gap
+        between the squashed means); see ``cair_blend``
+    :param trust_filter: ``None`` (the paper's blend, default) or ``"q"``: follow Teach in a state only where Env's
+        critic rates Teach's action at least as high as Env's own (a Q-filter); see ``CAIRPolicy``
     :param teach_learning_rate: Teach learner's learning rate (float or schedule)
     :param teach_buffer_size: size of the Teach learner's replay buffer (feedback transitions only)
     :param teach_gamma: the Teach learner's discount factor
     :param teach_ent_coef: Teach learner's entropy coefficient (``'auto'``, ``'auto_0.1'`` or a float)
+    :param teach_bc_coef: weight of a term (not in the paper; 0 turns it off, the default) that pulls Teach's
+        deterministic action towards the actions the teacher approved: after each Teach gradient step, one more
+        step of Teach's actor on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over the approved
+        transitions (feedback +1) of a batch from Teach's buffer. The ``mean|Q_teach|`` factor (of that
+        batch, not differentiated, at least 1) puts the term on the scale of SAC's actor loss whatever ``teach_gamma`` is,
+        as TD3+BC does (its alpha 2.5 is ``teach_bc_coef`` 0.4)
     :param feedback_key: the ``info`` key the teacher writes its feedback under
     :param feedback_horizon: how many past transitions of each environment delayed feedback may still be
         credited to (``info["<feedback_key>_steps_ago"]``, see :mod:`sb3_cair.common.feedback`)
@@ -182,10 +199,12 @@ class CAIR(SAC):
         use_sde_at_warmup: bool = False,
         kappa: float = 0.9,
         trust: str = "kl",
+        trust_filter: str | None = None,
         teach_learning_rate: float | Schedule = 1e-3,
         teach_buffer_size: int = 100_000,
         teach_gamma: float = 0.99,
         teach_ent_coef: str | float = 0.1,
+        teach_bc_coef: float = 0.0,
         feedback_key: str = FEEDBACK_KEY,
         feedback_horizon: int = 100,
         stats_window_size: int = 100,
@@ -209,6 +228,13 @@ class CAIR(SAC):
         policy_kwargs = dict(policy_kwargs or {})
         policy_kwargs["kappa"] = validate_kappa(policy_kwargs.get("kappa", kappa))
         policy_kwargs["trust"] = validate_trust(policy_kwargs.get("trust", trust))
+        policy_kwargs["trust_filter"] = validate_trust_filter(policy_kwargs.get("trust_filter", trust_filter))
+        try:
+            teach_bc_coef = float(teach_bc_coef)
+        except (TypeError, ValueError):
+            raise ValueError(f"teach_bc_coef must be a number >= 0 (0 turns the term off), got {teach_bc_coef!r}.") from None
+        if not teach_bc_coef >= 0.0 or teach_bc_coef == float("inf"):
+            raise ValueError(f"teach_bc_coef must be a finite number >= 0 (0 turns the term off), got {teach_bc_coef!r}.")
         if not (isinstance(teach_buffer_size, (int, np.integer)) and teach_buffer_size > 0):
             raise ValueError(f"teach_buffer_size must be a positive integer, got {teach_buffer_size!r}.")
         if not 0.0 <= float(teach_gamma) <= 1.0:
@@ -252,6 +278,7 @@ class CAIR(SAC):
         self.teach_buffer_size = int(teach_buffer_size)
         self.teach_gamma = float(teach_gamma)
         self.teach_ent_coef = teach_ent_coef
+        self.teach_bc_coef = teach_bc_coef
         self.feedback_key = feedback_key
         self.feedback_horizon = int(feedback_horizon)
         self.teach_buffer = None  # type: ignore[assignment]
@@ -405,6 +432,8 @@ class CAIR(SAC):
     def dump_logs(self) -> None:
         if self._steps_seen > 0:
             self.logger.record("rollout/feedback_rate", self._feedback_seen / self._steps_seen)
+            # The share of steps whose acted action the teacher approved (+1), silent steps included.
+            self.logger.record("rollout/approved_frac", self._positive_seen / self._steps_seen)
         if self._feedback_seen > 0:
             self.logger.record("rollout/feedback_positive_frac", self._positive_seen / self._feedback_seen)
         if self._trust_count > 0:
@@ -442,6 +471,29 @@ class CAIR(SAC):
         if self.teach_buffer.size() >= batch_size:
             with self._teach_learner():
                 super().train(gradient_steps, batch_size)
+            if self.teach_bc_coef > 0.0:
+                self._train_teach_towards_approved(gradient_steps, batch_size)
+
+    def _train_teach_towards_approved(self, gradient_steps: int, batch_size: int) -> None:
+        """Teach's actor steps on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over approved transitions."""
+        losses = []
+        for _ in range(gradient_steps):
+            data = self.teach_buffer.sample(batch_size, env=self._vec_normalize_env)
+            approved = data.rewards.flatten() > 0
+            if not bool(approved.any()):
+                continue
+            with th.no_grad():
+                q_values = th.cat(self.teach_critic(data.observations, data.actions), dim=1)
+                scale = q_values.abs().mean().clamp_min(1.0)
+            actions_pi = self.teach_actor(data.observations, deterministic=True)
+            squared_error = ((actions_pi - data.actions) ** 2).sum(dim=1)
+            loss = self.teach_bc_coef * scale * squared_error[approved].mean()
+            self.teach_actor.optimizer.zero_grad()
+            loss.backward()
+            self.teach_actor.optimizer.step()
+            losses.append(float(squared_error[approved].mean().detach()))
+        if losses:
+            self.logger.record("train/teach_bc_loss", float(np.mean(losses)))
 
     def learn(
         self: SelfCAIR,

@@ -14,7 +14,9 @@ from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
 #: The trust measures :func:`cair_blend` knows.
-TRUST_OPTIONS = ("kl", "reference")
+TRUST_OPTIONS = ("kl", "reference", "squashed")
+#: The filters :class:`CAIRPolicy` can apply to the trust (None: none, the paper's CAIR).
+TRUST_FILTERS = (None, "q")
 
 
 def validate_kappa(kappa: Any) -> float:
@@ -35,6 +37,16 @@ def validate_trust(trust: Any) -> str:
     return trust
 
 
+def validate_trust_filter(trust_filter: Any) -> str | None:
+    """Return ``trust_filter`` if it is one of :data:`TRUST_FILTERS`, else raise ``ValueError``."""
+    if trust_filter not in TRUST_FILTERS:
+        raise ValueError(
+            f"trust_filter must be one of {TRUST_FILTERS} (None: the paper's blend; 'q': follow Teach only where "
+            f"Env's critic rates Teach's action at least as high as its own), got {trust_filter!r}."
+        )
+    return trust_filter
+
+
 def cair_blend(
     mean_env: th.Tensor,
     std_env: th.Tensor,
@@ -47,6 +59,7 @@ def cair_blend(
 
         KL_i    = (mu_teach_i - mu_env_i)^2 / (2 sigma_env_i^2)      # trust="kl"
         KL_i    = (mu_teach_i - mu_env_i)^2 / (2 sigma_env_i)        # trust="reference"
+        KL_i    = (tanh(mu_teach_i) - tanh(mu_env_i))^2 / (2 sigma_env_i^2)   # trust="squashed"
         delta_i = min(max(tanh(KL_i), 0), kappa)
         mu_i    = delta_i mu_teach_i + (1 - delta_i) mu_env_i
 
@@ -55,7 +68,10 @@ def cair_blend(
     ``N(mu_env_i, sigma_env_i)``, as written in the paper. ``trust="reference"`` reproduces the
     authors' research code, which divides by ``sigma`` instead of ``sigma^2`` and clamps ``sigma`` to
     ``[1e-6, 1]``; since ``sigma <= 1`` there, it trusts the teacher less than the exact KL for the same
-    gap. The means are the pre-squash means (``Actor.get_action_dist_params``).
+    gap. ``trust="squashed"`` (not in the paper) measures the gap between the actions the two means stand for
+    (after ``tanh``), so that two means deep in ``tanh``'s flat region, whose actions agree at the bound,
+    are not counted as a large disagreement. The means are the pre-squash means
+    (``Actor.get_action_dist_params``).
 
     With ``kappa == 0`` the Env mean is returned unchanged (bit for bit) and the trust is zero.
 
@@ -63,7 +79,7 @@ def cair_blend(
     :param std_env: Env actor's standard deviation, same shape
     :param mean_teach: Teach actor's pre-squash mean, same shape
     :param kappa: the maximum trust, in [0, 1]
-    :param trust: ``"kl"`` or ``"reference"``
+    :param trust: ``"kl"``, ``"reference"`` or ``"squashed"``
     :return: the blended mean and the per-dimension trust ``delta``
     """
     if kappa == 0.0:
@@ -74,6 +90,9 @@ def cair_blend(
         divergence = squared_gap / (2.0 * std_env**2).clamp_min(th.finfo(std_env.dtype).tiny)
     elif trust == "reference":
         divergence = squared_gap / (2.0 * std_env.clamp(1e-6, 1.0))
+    elif trust == "squashed":
+        squashed_gap = (th.tanh(mean_teach) - th.tanh(mean_env)) ** 2
+        divergence = squashed_gap / (2.0 * std_env**2).clamp_min(th.finfo(std_env.dtype).tiny)
     else:
         raise ValueError(f"trust must be one of {TRUST_OPTIONS}, got {trust!r}.")
     delta = th.clamp(th.tanh(divergence), min=0.0, max=kappa)
@@ -89,8 +108,12 @@ class CAIRPolicy(SACPolicy):
     It takes every argument of :class:`~stable_baselines3.sac.policies.SACPolicy` plus:
 
     :param kappa: the maximum trust put in the Teach policy, in [0, 1]; 0 acts exactly as the Env actor
-    :param trust: how the trust is measured: ``"kl"`` (the paper's formula) or ``"reference"``
-        (the authors' research code); see :func:`cair_blend`
+    :param trust: how the trust is measured: ``"kl"`` (the paper's formula), ``"reference"``
+        (the authors' research code) or ``"squashed"`` (the gap between squashed means); see :func:`cair_blend`
+    :param trust_filter: ``None`` (the paper's blend) or ``"q"``: a Q-filter (Nair et al. 2018) that sets the
+        trust of a state to 0 wherever Env's critic rates Teach's (deterministic) action below Env's own,
+        ``min_j Q_env_j(s, tanh(mu_teach)) < min_j Q_env_j(s, tanh(mu_env))``, so that CAIR follows the teacher
+        only where Env does not know better
     """
 
     teach_actor: Actor
@@ -102,10 +125,12 @@ class CAIRPolicy(SACPolicy):
         *args: Any,
         kappa: float = 0.9,
         trust: str = "kl",
+        trust_filter: str | None = None,
         **kwargs: Any,
     ):
         self._kappa = validate_kappa(kappa)
         self._trust = validate_trust(trust)
+        self._trust_filter = validate_trust_filter(trust_filter)
         #: The per-dimension trust computed by the last ``predict`` (detached), or None; read by CAIR's logging.
         self.last_trust: th.Tensor | None = None
         super().__init__(*args, **kwargs)
@@ -127,6 +152,15 @@ class CAIRPolicy(SACPolicy):
     @trust_measure.setter
     def trust_measure(self, value: str) -> None:
         self._trust = validate_trust(value)
+
+    @property
+    def trust_filter(self) -> str | None:
+        """``None`` or ``"q"``, see the class docstring."""
+        return self._trust_filter
+
+    @trust_filter.setter
+    def trust_filter(self, value: str | None) -> None:
+        self._trust_filter = validate_trust_filter(value)
 
     def _build(self, lr_schedule: Schedule) -> None:
         super()._build(lr_schedule)
@@ -155,7 +189,7 @@ class CAIRPolicy(SACPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(kappa=self._kappa, trust=self._trust)
+        data.update(kappa=self._kappa, trust=self._trust, trust_filter=self._trust_filter)
         return data
 
     def set_training_mode(self, mode: bool) -> None:
@@ -175,8 +209,17 @@ class CAIRPolicy(SACPolicy):
             return distribution, th.zeros_like(mean_env)
         std_env = distribution.distribution.stddev  # type: ignore[union-attr]
         mean_teach, _, _ = self.teach_actor.get_action_dist_params(observation)
+        if self._trust_filter == "q":
+            mean_teach = self._q_filtered(observation, mean_env, mean_teach)
         mean, delta = cair_blend(mean_env, std_env, mean_teach, self._kappa, self._trust)
         return self.actor.action_dist.proba_distribution(mean, log_std, **kwargs), delta
+
+    def _q_filtered(self, observation: PyTorchObs, mean_env: th.Tensor, mean_teach: th.Tensor) -> th.Tensor:
+        """Teach's mean where Env's critic rates Teach's action at least as high as Env's, else Env's (trust 0)."""
+        with th.no_grad():
+            q_env = th.cat(self.critic(observation, th.tanh(mean_env)), dim=1).min(dim=1, keepdim=True).values
+            q_teach = th.cat(self.critic(observation, th.tanh(mean_teach)), dim=1).min(dim=1, keepdim=True).values
+        return th.where(q_teach >= q_env, mean_teach, mean_env)
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
         distribution, delta = self.blended_distribution(observation)
