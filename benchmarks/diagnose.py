@@ -18,7 +18,6 @@ Writes ``diagnosis.json`` and ``diagnosis.png`` next to the model (or to ``--out
 from __future__ import annotations
 
 import argparse
-import json
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -242,9 +241,7 @@ def main(argv: list[str] | None = None) -> int:
         str(args.run) if args.run else f"--model {args.model} --env {args.env} --teacher {' '.join(args.teacher)}"
     )
     command += f" --episodes {args.episodes} --seed {args.seed}"
-    summary = {
-        which: {k: v for k, v in r.items() if k not in ("trust", "pre_squash_abs_mean")} for which, r in result.items()
-    }
+    summary = {which: {k: v for k, v in r.items() if k not in ("trust", "pre_squash_abs_mean")} for which, r in result.items()}
     record = {
         "command": command,
         "model": str(model_path),

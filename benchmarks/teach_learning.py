@@ -221,12 +221,13 @@ def main(argv: list[str] | None = None) -> int:
             point["supervised"] = closed_loop(bound_act, eval_env, args.episodes)
             point["supervised"]["visited_approval"] = approval(env, visited, np.stack([bound_act(o) for o in visited]))
         points.append(point)
-        sup = point.get("supervised", {})
+        nan = float("nan")
+        teach, sup = point["teach"], point.get("supervised", {})
         print(
-            f"step {point['step']:>6}  labels {n_labels:>6}  Teach: visited {point['teach'].get('visited_approval', float('nan')):.2f} "
-            f"own {point['teach']['approved_frac']:.2f} success {point['teach']['success_end']:.2f} "
-            f"reach {point['teach'].get('ever_at_goal_frac', 0):.2f}  | bound: visited {sup.get('visited_approval', float('nan')):.2f} "
-            f"own {sup.get('approved_frac', float('nan')):.2f} success {sup.get('success_end', float('nan')):.2f}",
+            f"step {point['step']:>6}  labels {n_labels:>6}  Teach: visited {teach.get('visited_approval', nan):.2f} "
+            f"own {teach['approved_frac']:.2f} success {teach['success_end']:.2f} "
+            f"reach {teach.get('ever_at_goal_frac', 0):.2f}  | bound: visited {sup.get('visited_approval', nan):.2f} "
+            f"own {sup.get('approved_frac', nan):.2f} success {sup.get('success_end', nan):.2f}",
             flush=True,
         )
 

@@ -154,6 +154,10 @@ class CAIR(SAC):
         transitions (feedback +1) of a batch from Teach's buffer. The ``mean|Q_teach|`` factor (of that
         batch, not differentiated, at least 1) puts the term on the scale of SAC's actor loss whatever ``teach_gamma`` is,
         as TD3+BC does (its alpha 2.5 is ``teach_bc_coef`` 0.4)
+    :param teach_updates_per_feedback: ``None`` (default, the paper's): Teach does as many gradient steps as
+        Env. A number ``r > 0``: Teach does ``r`` gradient steps per feedback transition stored since its last
+        update (fractions carried over), so that a teacher who speaks on a tenth of the steps costs a tenth of
+        Teach's updates; with feedback on every step, ``r = 1`` is the default schedule
     :param feedback_key: the ``info`` key the teacher writes its feedback under
     :param feedback_horizon: how many past transitions of each environment delayed feedback may still be
         credited to (``info["<feedback_key>_steps_ago"]``, see :mod:`sb3_cair.common.feedback`)
@@ -205,6 +209,7 @@ class CAIR(SAC):
         teach_gamma: float = 0.99,
         teach_ent_coef: str | float = 0.1,
         teach_bc_coef: float = 0.0,
+        teach_updates_per_feedback: float | None = None,
         feedback_key: str = FEEDBACK_KEY,
         feedback_horizon: int = 100,
         stats_window_size: int = 100,
@@ -235,6 +240,16 @@ class CAIR(SAC):
             raise ValueError(f"teach_bc_coef must be a number >= 0 (0 turns the term off), got {teach_bc_coef!r}.") from None
         if not teach_bc_coef >= 0.0 or teach_bc_coef == float("inf"):
             raise ValueError(f"teach_bc_coef must be a finite number >= 0 (0 turns the term off), got {teach_bc_coef!r}.")
+        if teach_updates_per_feedback is not None:
+            try:
+                teach_updates_per_feedback = float(teach_updates_per_feedback)
+            except (TypeError, ValueError):
+                teach_updates_per_feedback = float("nan")
+            if not 0.0 < teach_updates_per_feedback < float("inf"):
+                raise ValueError(
+                    "teach_updates_per_feedback must be None (as many Teach updates as Env updates) or a number > 0 "
+                    f"(Teach gradient steps per new feedback transition), got {teach_updates_per_feedback!r}."
+                )
         if not (isinstance(teach_buffer_size, (int, np.integer)) and teach_buffer_size > 0):
             raise ValueError(f"teach_buffer_size must be a positive integer, got {teach_buffer_size!r}.")
         if not 0.0 <= float(teach_gamma) <= 1.0:
@@ -279,6 +294,10 @@ class CAIR(SAC):
         self.teach_gamma = float(teach_gamma)
         self.teach_ent_coef = teach_ent_coef
         self.teach_bc_coef = teach_bc_coef
+        self.teach_updates_per_feedback = teach_updates_per_feedback
+        self._teach_added = 0  # feedback transitions stored so far
+        self._teach_added_at_update: int | None = None  # ... when Teach's update schedule last looked
+        self._teach_update_credit = 0.0
         self.feedback_key = feedback_key
         self.feedback_horizon = int(feedback_horizon)
         self.teach_buffer = None  # type: ignore[assignment]
@@ -414,6 +433,7 @@ class CAIR(SAC):
             for offset in offsets:
                 o, no, a, d, info = self._recent[i][-1 - offset]
                 self.teach_buffer.add(o, no, a, np.array([float(value)]), np.array([d]), [info])
+                self._teach_added += 1
         self._steps_seen += len(infos)
 
     def _sample_action(
@@ -468,11 +488,27 @@ class CAIR(SAC):
         # Env learner: SAC's update on the Env buffer (environment reward).
         super().train(gradient_steps, batch_size)
         # Teach learner: the same update on the feedback buffer, once it holds a batch.
-        if self.teach_buffer.size() >= batch_size:
+        if self.teach_buffer.size() < batch_size:
+            return
+        teach_steps = self._teach_gradient_steps(gradient_steps)
+        if teach_steps > 0:
             with self._teach_learner():
-                super().train(gradient_steps, batch_size)
+                super().train(teach_steps, batch_size)
             if self.teach_bc_coef > 0.0:
-                self._train_teach_towards_approved(gradient_steps, batch_size)
+                self._train_teach_towards_approved(teach_steps, batch_size)
+
+    def _teach_gradient_steps(self, gradient_steps: int) -> int:
+        """How many gradient steps Teach does now (``teach_updates_per_feedback``; else Env's count)."""
+        if self.teach_updates_per_feedback is None:
+            return gradient_steps
+        if self._teach_added_at_update is None:  # Teach's first update: count feedback from now on
+            self._teach_added_at_update = self._teach_added - 1
+        new = self._teach_added - self._teach_added_at_update
+        self._teach_added_at_update = self._teach_added
+        self._teach_update_credit += self.teach_updates_per_feedback * new
+        steps = int(self._teach_update_credit)
+        self._teach_update_credit -= steps
+        return steps
 
     def _train_teach_towards_approved(self, gradient_steps: int, batch_size: int) -> None:
         """Teach's actor steps on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over approved transitions."""

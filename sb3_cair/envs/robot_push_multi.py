@@ -47,6 +47,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils.ezpickle import EzPickle
+
+try:  # gymnasium-robotics prints a notice about its Adroit hand tasks on import; it is not about this task.
+    import farama_notifications
+
+    farama_notifications.notifications.get("gymnasium_robotics", {}).clear()
+except ImportError:  # pragma: no cover
+    pass
 from gymnasium_robotics.envs.fetch import MujocoFetchEnv
 from gymnasium_robotics.utils import rotations
 
