@@ -42,6 +42,7 @@ class Row:
     algo: str
     env_id: str
     conf: str | None  # a shipped hyperparameter file by name, or None for the default
+    params: tuple[str, ...] = ()  # hyperparameter overrides (zoo -params key:value), for settings of the ablation
 
 
 ROWS = [
@@ -110,8 +111,9 @@ class Cell:
         ]  # fmt: skip
         if self.row.conf:
             cmd += ["-conf", self.row.conf]
-        if self.params:
-            cmd += ["-params", *self.params]
+        params = [*self.row.params, *self.params]
+        if params:
+            cmd += ["-params", *params]
         return cmd
 
     def is_done(self) -> bool:

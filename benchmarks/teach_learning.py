@@ -172,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=10, help="closed-loop episodes per evaluation")
     parser.add_argument("--visited", type=int, default=1000, help="recent visited states judged per evaluation")
     parser.add_argument("--bound-steps", type=int, default=3000, help="gradient steps of the supervised bound")
+    parser.add_argument("--normalize", action="store_true", help="observations normalized by VecNormalize (as the zoo)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("-p", "--params", nargs="*", default=[], help="overrides, key:value (YAML values)")
     parser.add_argument("--name", default=None, help="setting's name (default: from the overrides)")
@@ -195,13 +196,22 @@ def main(argv: list[str] | None = None) -> int:
         model_class, policy = teach_alone_classes()
     else:
         model_class, policy = CAIR, "MlpPolicy"
-    model = model_class(policy, env, seed=args.seed, verbose=0, **settings)
+    train_env: Any = env
+    if args.normalize:
+        from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+        train_env = VecNormalize(DummyVecEnv([lambda: env]), norm_reward=False)
+        name += "-normalize"
+    model = model_class(policy, train_env, seed=args.seed, verbose=0, **settings)
     points: list[dict[str, Any]] = []
     started = time.time()
     net_arch = list(settings["policy_kwargs"].get("net_arch", [256, 256]))
 
     def evaluate() -> None:
         teach_act = deterministic_actor(model, "teach")
+        if args.normalize:  # the learner sees normalized observations; the teacher and the buffers raw ones
+            teach_raw, normalizer = teach_act, model.get_vec_normalize_env()
+            teach_act = lambda o: teach_raw(normalizer.normalize_obs(o))  # noqa: E731
         n_labels = model.teach_buffer.size()
         point: dict[str, Any] = {
             "step": model.num_timesteps,

@@ -41,6 +41,13 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert "success, mean of all evaluations" in report
     for png in ("rpm_steps.png", "rpm_wallclock.png"):
         assert (tmp_path / "smoke" / png).stat().st_size > 1000
+    # The diagnosis of the CAIR cell re-creates its teacher from the cell's config.
+    cair_cell = tmp_path / "smoke" / "rpm" / "cair-push" / "seed_0"
+    run(["benchmarks/diagnose.py", str(cair_cell), "--episodes", "1", "--out", str(tmp_path / "diag")])
+    diagnosis = json.loads((tmp_path / "diag" / "diagnosis.json").read_text())
+    assert diagnosis["teacher"] == ["sb3_cair.teachers.PushTeacher"]
+    assert set(diagnosis["summary"]) == {"blend", "teach", "env"} and diagnosis["blend"]["steps"] == 100
+    assert (tmp_path / "diag" / "diagnosis.png").stat().st_size > 1000
     # The trust measurement reads the CAIR cell only (SAC has no teacher to trust).
     run(["benchmarks/trust.py", str(tmp_path / "smoke"), "--steps", "30"])
     trust = json.loads((tmp_path / "smoke" / "trust.json").read_text())
@@ -52,6 +59,60 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
 def test_quickstart(tmp_path):
     out = run(["-m", "sb3_cair.quickstart", "--env", "Pendulum-v1", "--steps", "400", "--eval-freq", "200",
                "--eval-episodes", "1", "--out", str(tmp_path / "qs")])  # fmt: skip
-    assert "episode return" in out
-    assert (tmp_path / "qs" / "learning_curve.png").exists()
-    assert (tmp_path / "qs" / "cair" / "Pendulum-v1_1" / "Pendulum-v1.zip").exists()
+    assert "CAIR (with its teacher): episode return" in out and "SAC: episode return" in out
+    assert (tmp_path / "qs" / "learning_curve.png").stat().st_size > 1000
+    for algo in ("cair", "sac"):
+        assert (tmp_path / "qs" / algo / "Pendulum-v1_1" / "Pendulum-v1.zip").exists()
+        assert (tmp_path / "qs" / algo / "Pendulum-v1_1" / "evaluations.npz").exists()
+
+
+@pytest.mark.expensive
+def test_teach_learning_and_distilled_oracle(tmp_path):
+    tiny = ["learning_starts:200", "batch_size:32", "policy_kwargs:{net_arch: [16, 16]}"]
+    run(["benchmarks/distill_oracle.py", "--rounds", "2", "--labels-per-round", "200", "--fit-steps", "20",
+         "--episodes", "1", "--net-arch", "16", "16", "--out", str(tmp_path / "oracle.pt")])  # fmt: skip
+    distilled = json.loads((tmp_path / "oracle.json").read_text())
+    assert [r["labels"] for r in distilled["rounds"]] == [200, 400]
+    assert distilled["scripted_expert"]["success_end"] == 1.0  # the expert solves every seeded episode
+    for teacher in (["--teacher", "oracle", "--tolerance", "0.5"], ["--teacher", "oracle-net", "--oracle-net",
+                    str(tmp_path / "oracle.pt")], ["--teacher", "push"]):  # fmt: skip
+        run(["benchmarks/teach_learning.py", *teacher, "--steps", "500", "--eval-every", "250", "--episodes", "1",
+             "--bound-steps", "10", "--results", str(tmp_path / "tl"), "--name", "tiny", "-p", *tiny])  # fmt: skip
+    results = {p.parts[-4]: json.loads(p.read_text()) for p in (tmp_path / "tl").glob("*/teach/tiny/seed_0.json")}
+    assert set(results) == {"oracle-tol0.5", "oracle-net-tol0.2", "push"}
+    for name, result in results.items():
+        assert [p["step"] for p in result["points"]] == [250, 500]
+        assert ("supervised" in result["points"][-1]) == name.startswith("oracle")
+        # These teachers speak on every step; the callback runs before the step's transition is stored.
+        assert result["points"][-1]["labels"] == 499
+
+
+def test_diagnosis_counts_what_the_teacher_says_and_kappa_zero_blend_is_env():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import gymnasium as gym
+    import numpy as np
+    from diagnose import deterministic_actor, diagnose
+
+    from sb3_cair import CAIR
+    from sb3_cair.teachers import PushTeacher
+
+    env = PushTeacher(gym.make("RobotPushMulti-v0"))
+    model = CAIR("MlpPolicy", env, kappa=0.0, policy_kwargs=dict(net_arch=[16, 16]), seed=0)
+    result = diagnose(model, env, episodes=2, seed=5)
+    # kappa = 0: the blend is Env's actor, step for step.
+    for key in ("success_end", "return_mean", "approved_frac", "contact_frac", "ever_at_goal_frac"):
+        assert result["blend"][key] == result["env"][key], key
+    assert result["blend"]["trust"]["mean_per_dim"] == [0.0, 0.0]
+    # The approval counted is what the teacher said, recounted here independently for Teach's actor.
+    act, approved, steps = deterministic_actor(model, "teach"), 0, 0
+    for episode in range(2):
+        obs, _ = env.reset(seed=5 + episode)
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(act(obs))
+            approved += info["feedback"] == 1
+            steps += 1
+            done = terminated or truncated
+    assert result["teach"]["steps"] == steps == 200
+    assert result["teach"]["approved_frac"] == approved / steps
+    assert np.isclose(sum(result["blend"]["trust"]["histogram_per_dim"][0]), 200)
