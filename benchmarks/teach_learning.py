@@ -216,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
         point: dict[str, Any] = {
             "step": model.num_timesteps,
             "labels": n_labels,
+            "approved_labels": int((model.teach_buffer.rewards[:n_labels] > 0).sum()),
             "wall_s": round(time.time() - started, 1),
             "teach": closed_loop(teach_act, eval_env, args.episodes),
         }
