@@ -57,6 +57,20 @@ ROWS = [
     Row("bw", "td3", "td3", "BipedalWalker-v3", None),  # the zoo's tuned entry
 ]
 
+# Settings of the learner study (the issue "CAIR learns faster than SAC, TD3 and HER"): the shipped CAIR rows with
+# one option changed. Not in the quick profile's default rows; run them into its folder with --only, so that they
+# sit beside the quick profile's baselines (same seeds, steps, evaluations):
+#   python benchmarks/run.py quick --only bw/cair-seeable-qfilter bw/cair-seeable-bc
+ABLATION_ROWS = [
+    Row("bw", "cair-seeable-qfilter", "cair", "BipedalWalker-v3", "cair", ("trust_filter:'q'",)),
+    Row("bw", "cair-seeable-bc", "cair", "BipedalWalker-v3", "cair", ("teach_bc_coef:0.4",)),
+    Row("rpm", "cair-push-entauto", "cair", "RobotPushMulti-v0", "cair", ("teach_ent_coef:'auto'",)),
+    Row("rpm", "cair-push-bc", "cair", "RobotPushMulti-v0", "cair", ("teach_bc_coef:0.4",)),
+    Row("rpm", "cair-push-qfilter", "cair", "RobotPushMulti-v0", "cair", ("trust_filter:'q'",)),
+    Row("rpm", "cair-pg-entauto", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_ent_coef:'auto'",)),
+    Row("rpm", "cair-pg-bc", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.4",)),
+]
+
 
 @dataclass(frozen=True)
 class Budget:
@@ -132,7 +146,7 @@ class Cell:
 
 def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[int] | None) -> list[Cell]:
     spec = PROFILES[profile]
-    rows = {f"{r.task}/{r.name}": r for r in ROWS}
+    rows = {f"{r.task}/{r.name}": r for r in ROWS + ABLATION_ROWS}
     selected = only or spec["rows"]
     unknown = [name for name in selected if name not in rows]
     if unknown:
