@@ -5,8 +5,12 @@ updates (one gradient step per env step each learner), one torch thread.
 
     python benchmarks/step_cost.py --repeats 7 --steps 500 --out benchmarks/results/step_cost.json
 
-Reports the wall time per env step of each (after ``learning_starts``), the ratio CAIR / SAC per repeat and
-its median, the parameter counts, the replay buffers' allocated bytes, and the peak resident memory of each
+With a sparse teacher (the push teacher speaking on a random 20% of steps, ``SparseFeedback(prob=0.2)``) two more
+CAIR variants are timed in the same interleaved loop: ``cair-sparse`` (Teach still updates on every step, the
+paper's schedule) and ``cair-sparse-utd1`` (``teach_updates_per_feedback=1``: one Teach update per feedback).
+
+Reports the wall time per env step of each (after ``learning_starts``), the ratio of each CAIR variant to SAC per
+repeat and its median, the parameter counts, the replay buffers' allocated bytes, and the peak resident memory of each
 algorithm trained alone in a fresh subprocess for ``--memory-steps`` steps with the shipped buffer sizes.
 """
 
@@ -26,18 +30,27 @@ COMMON = dict(learning_rate=1e-3, batch_size=256, learning_starts=256, train_fre
               gamma=0.99, policy_kwargs=dict(net_arch=[256, 256]), seed=0)  # fmt: skip
 
 
+VARIANTS = ("sac", "cair", "cair-sparse", "cair-sparse-utd1")
+
+
 def make(algo: str, buffer_size: int):
     import gymnasium as gym
     from stable_baselines3 import SAC
 
     import sb3_cair  # noqa: F401
     from sb3_cair import CAIR
-    from sb3_cair.teachers import PushTeacher
+    from sb3_cair.teachers import PushTeacher, SparseFeedback
 
     env = PushTeacher(gym.make("RobotPushMulti-v0"))
-    if algo == "cair":
-        return CAIR("MlpPolicy", env, buffer_size=buffer_size, teach_buffer_size=min(buffer_size, 100_000), **COMMON)
-    return SAC("MlpPolicy", env, buffer_size=buffer_size, **COMMON)
+    if algo == "sac":
+        return SAC("MlpPolicy", env, buffer_size=buffer_size, **COMMON)
+    extra = {}
+    if algo.startswith("cair-sparse"):
+        env = SparseFeedback(env, prob=0.2)
+        env.reset(seed=0)
+    if algo == "cair-sparse-utd1":
+        extra["teach_updates_per_feedback"] = 1.0
+    return CAIR("MlpPolicy", env, buffer_size=buffer_size, teach_buffer_size=min(buffer_size, 100_000), **COMMON, **extra)
 
 
 def buffer_bytes(model) -> int:
@@ -79,17 +92,19 @@ def main() -> None:
     import torch
 
     torch.set_num_threads(1)
-    models = {"sac": make("sac", 100_000), "cair": make("cair", 100_000)}
+    models = {name: make(name, 100_000) for name in VARIANTS}
     for model in models.values():
-        model.learn(600)  # past learning_starts; Teach has its batch
-    per_step: dict[str, list[float]] = {"sac": [], "cair": []}
+        model.learn(1500)  # past learning_starts; Teach has its batch (also with the sparse teacher)
+    per_step: dict[str, list[float]] = {name: [] for name in VARIANTS}
     for repeat in range(args.repeats):
-        order = ["sac", "cair"] if repeat % 2 == 0 else ["cair", "sac"]
+        order = list(VARIANTS) if repeat % 2 == 0 else list(reversed(VARIANTS))
         for name in order:
             start = time.perf_counter()
             models[name].learn(args.steps, reset_num_timesteps=False)
             per_step[name].append((time.perf_counter() - start) / args.steps)
-    ratios = [c / s for c, s in zip(per_step["cair"], per_step["sac"], strict=True)]
+    ratios = {
+        name: [c / s for c, s in zip(per_step[name], per_step["sac"], strict=True)] for name in VARIANTS if name != "sac"
+    }
     memory = {}
     for name in ("sac", "cair"):
         out = subprocess.run(
@@ -103,14 +118,17 @@ def main() -> None:
         f"--memory-steps {args.memory_steps}",
         "seconds_per_step_median": {k: float(np.median(v)) for k, v in per_step.items()},
         "seconds_per_step_all": per_step,
-        "ratio_cair_over_sac_median": float(np.median(ratios)),
-        "ratio_cair_over_sac_all": ratios,
+        "ratio_cair_over_sac_median": float(np.median(ratios["cair"])),
+        "ratio_cair_over_sac_all": ratios["cair"],
+        "ratio_over_sac_median": {name: float(np.median(r)) for name, r in ratios.items()},
+        "ratio_over_sac_all": ratios,
+        "teach_updates": {name: int(m._teach_n_updates) for name, m in models.items() if name != "sac"},
         "parameters": {k: int(sum(p.numel() for p in m.policy.parameters())) for k, m in models.items()},
         "memory": memory,
         "settings": {k: str(v) for k, v in COMMON.items()} | {"torch_threads": 1, "env": "RobotPushMulti-v0 + PushTeacher"},
         "load_average_at_end": load,
     }
-    write_result(args.out, result, ["seconds_per_step_median", "ratio_cair_over_sac_median", "parameters", "memory"])
+    write_result(args.out, result, ["seconds_per_step_median", "ratio_over_sac_median", "parameters", "memory"])
 
 
 if __name__ == "__main__":
