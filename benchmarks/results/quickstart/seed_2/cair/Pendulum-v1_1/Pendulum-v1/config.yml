@@ -1,0 +1,11 @@
+!!python/object/apply:collections.OrderedDict
+- - - env_wrapper
+    - - sb3_cair.teachers.PendulumTeacher
+  - - kappa
+    - 0.9
+  - - learning_rate
+    - 0.001
+  - - n_timesteps
+    - 20000
+  - - policy
+    - MlpPolicy
