@@ -24,7 +24,8 @@ itself, so it is what imitation could do with as many labels.
 
 Teachers: ``oracle`` (the scripted expert, ``--tolerance``), ``oracle-net`` (a trained network distilled
 from the expert, ``--oracle-net PATH``, see ``benchmarks/distill_oracle.py``), ``push``, ``pg``.
-Writes ``<results>/<teacher>/<name>/seed_<seed>.json``.
+Writes ``<results>/<teacher>/<mode>/<name>/seed_<seed>.json``; ``--report`` tables every such file under
+``--results`` into ``<results>/report.md``.
 """
 
 from __future__ import annotations
@@ -161,8 +162,42 @@ def closed_loop(act: Any, env: Any, episodes: int) -> dict[str, float]:
     return rollouts(act, env, episodes, EVAL_SEED)
 
 
+def _mean(points: list[dict[str, Any]], who: str, key: str) -> float:
+    values = [p[who][key] for p in points if who in p and key in p[who]]
+    return float(np.mean(values)) if values else float("nan")
+
+
+def report(results: Path) -> str:
+    """A markdown table of every run under ``results``: Teach (and the supervised bound) at the last evaluation
+    and averaged over all evaluations."""
+    import json
+
+    lines = [
+        "| teacher | mode | setting | seed | labels (approved) | Teach: visited approval, last / mean | "
+        "Teach: own approval, mean | Teach: success, mean | Teach: ever at goal, mean | "
+        "bound: visited approval, last | bound: own approval, mean | bound: success, mean | wall (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for path in sorted(results.glob("*/*/*/seed_*.json")):
+        r = json.loads(path.read_text())
+        points, last = r["points"], r["points"][-1]
+        nan = float("nan")
+        approved = last.get("approved_labels", "?")
+        lines.append(
+            f"| {r['teacher']} | {r['mode']} | {r['setting']} | {r['seed']} | {last['labels']} ({approved}) | "
+            f"{last['teach'].get('visited_approval', nan):.2f} / {_mean(points, 'teach', 'visited_approval'):.2f} | "
+            f"{_mean(points, 'teach', 'approved_frac'):.2f} | {_mean(points, 'teach', 'success_end'):.2f} | "
+            f"{_mean(points, 'teach', 'ever_at_goal_frac'):.2f} | "
+            f"{last.get('supervised', {}).get('visited_approval', nan):.2f} | "
+            f"{_mean(points, 'supervised', 'approved_frac'):.2f} | {_mean(points, 'supervised', 'success_end'):.2f} | "
+            f"{r['wall_s']:.0f} |"
+        )
+    return "\n".join(lines).replace("nan", "-")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--report", action="store_true", help="write <results>/report.md from the runs there, and exit")
     parser.add_argument("--teacher", choices=["oracle", "oracle-net", "push", "pg"], default="oracle")
     parser.add_argument("--tolerance", type=float, default=0.2, help="oracle teachers' tolerance")
     parser.add_argument("--oracle-net", type=Path, help="with --teacher oracle-net: the distilled oracle")
@@ -178,6 +213,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--name", default=None, help="setting's name (default: from the overrides)")
     parser.add_argument("--results", type=Path, default=DEFAULT_RESULTS)
     args = parser.parse_args(argv)
+    if args.report:
+        table = report(args.results)
+        (args.results / "report.md").write_text(f"Made by `python benchmarks/teach_learning.py --report`.\n\n{table}\n")
+        print(table)
+        return 0
 
     import torch as th
     from stable_baselines3.common.callbacks import BaseCallback
