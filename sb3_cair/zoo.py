@@ -32,11 +32,21 @@ from sb3_cair.cair import CAIR
 #: The hyperparameter files shipped with the package (the repository's top-level hyperparams/ points here).
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
 
-TEACH_PARAMS = ("kappa", "teach_learning_rate", "teach_ent_coef", "one_minus_teach_gamma")
+TEACH_PARAMS = (
+    "kappa",
+    "teach_learning_rate",
+    "teach_ent_coef",
+    "one_minus_teach_gamma",
+    "teach_bc_coef",
+    "trust_filter",
+)
 
 
 def sample_cair_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-    """CAIR's optuna search space: the zoo's SAC space plus the trust cap and the Teach learner's settings."""
+    """
+    CAIR's optuna search space: the zoo's SAC space plus the trust cap, the Teach learner's settings, the pull of
+    Teach towards approved actions (``teach_bc_coef``) and the Q-filter on the trust (``trust_filter``).
+    """
     from rl_zoo3.hyperparams_opt import sample_sac_params
 
     hyperparams = sample_sac_params(trial, n_actions, n_envs, additional_args)
@@ -45,6 +55,8 @@ def sample_cair_params(trial: Any, n_actions: int, n_envs: int, additional_args:
         "teach_learning_rate": trial.suggest_float("teach_learning_rate", 1e-5, 2e-3, log=True),
         "teach_ent_coef": trial.suggest_float("teach_ent_coef", 0.01, 1.0, log=True),
         "one_minus_teach_gamma": trial.suggest_float("one_minus_teach_gamma", 0.0001, 0.1, log=True),
+        "teach_bc_coef": trial.suggest_categorical("teach_bc_coef", [0.0, 0.1, 0.4, 1.0]),
+        "trust_filter": trial.suggest_categorical("trust_filter", [None, "q"]),
     }
     trial.set_user_attr("teach_gamma", 1 - sampled["one_minus_teach_gamma"])
     hyperparams.update(_convert_teach_params(sampled))
