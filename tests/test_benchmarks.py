@@ -59,7 +59,10 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
 def test_quickstart(tmp_path):
     out = run(["-m", "sb3_cair.quickstart", "--env", "Pendulum-v1", "--steps", "400", "--eval-freq", "200",
                "--eval-episodes", "1", "--out", str(tmp_path / "qs")])  # fmt: skip
-    assert "CAIR (with its teacher): episode return" in out and "SAC: episode return" in out
+    import re
+
+    assert re.search(r"^CAIR \(with its teacher\), [0-9.]+ min: episode return", out, re.M), out
+    assert re.search(r"^SAC, [0-9.]+ min: episode return", out, re.M), out
     assert (tmp_path / "qs" / "learning_curve.png").stat().st_size > 1000
     for algo in ("cair", "sac"):
         assert (tmp_path / "qs" / algo / "Pendulum-v1_1" / "Pendulum-v1.zip").exists()

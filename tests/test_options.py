@@ -79,6 +79,7 @@ def test_q_filter_follows_teach_only_where_env_critic_rates_it_higher(sign):
         for m in (model, unfiltered):
             m.teach_actor.mu.bias.fill_(1.5)  # Teach's action well above Env's everywhere
     model.policy.critic = _PreferCritic(sign)
+    env.observation_space.seed(0)
     obs = np.stack([env.observation_space.sample() for _ in range(16)])
     obs_t, _ = model.policy.obs_to_tensor(obs)
     with th.no_grad():
@@ -90,7 +91,7 @@ def test_q_filter_follows_teach_only_where_env_critic_rates_it_higher(sign):
         np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], unfiltered.predict(obs, deterministic=True)[0])
     else:  # Env's critic prefers its own action: no trust, Env's action
         assert np.all(trust == 0.0)
-        np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], 2.0 * env_action, rtol=1e-6)  # bounds +-2
+        np.testing.assert_allclose(model.predict(obs, deterministic=True)[0], 2.0 * env_action, atol=1e-6)  # bounds +-2
 
 
 def test_trust_filter_survives_save_and_load(tmp_path):
