@@ -244,6 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         name += "-normalize"
     model = model_class(policy, train_env, seed=args.seed, verbose=0, **settings)
     points: list[dict[str, Any]] = []
+    code = code_version()  # the code this process imported (the tree may change while it runs)
     started = time.time()
     net_arch = list(settings["policy_kwargs"].get("net_arch", [256, 256]))
 
@@ -302,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
             "seed": args.seed,
             "steps": args.steps,
             "wall_s": round(time.time() - started, 1),
-            "code": code_version(),
+            "code": code,
             "points": points,
         },
         ["setting", "wall_s"],
