@@ -30,10 +30,16 @@ TRUST_BINS = np.linspace(0.0, 1.0, 21)
 MEAN_BINS = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 5.0, np.inf])
 
 
-def deterministic_actor(model: Any, which: str) -> Callable[[Any], np.ndarray]:
-    """``obs -> action`` (env units) of CAIR's blend, Teach's actor or Env's actor, deterministic."""
+def deterministic_actor(model: Any, which: str, normalize: Callable[[Any], Any] | None = None) -> Callable[[Any], np.ndarray]:
+    """
+    ``obs -> action`` (env units) of CAIR's blend, Teach's actor or Env's actor, deterministic.
+    ``normalize`` maps the env's observation to the model's (a run trained with VecNormalize).
+    """
     import torch as th
 
+    if normalize is not None:
+        raw = deterministic_actor(model, which)
+        return lambda obs: raw(normalize(obs))
     if which not in ACTORS:
         raise ValueError(f"which must be one of {ACTORS}, got {which!r}.")
     policy = model.policy
@@ -63,11 +69,18 @@ def learner_means(model: Any, obs: Any) -> tuple[np.ndarray, np.ndarray, np.ndar
 
 
 def rollouts(
-    act: Callable[[Any], np.ndarray], env: Any, episodes: int, seed: int, feedback_key: str = "feedback", model: Any = None
+    act: Callable[[Any], np.ndarray],
+    env: Any,
+    episodes: int,
+    seed: int,
+    feedback_key: str = "feedback",
+    model: Any = None,
+    normalize: Callable[[Any], Any] | None = None,
 ) -> dict[str, Any]:
     """
     Run ``episodes`` episodes (resets seeded ``seed``, ``seed + 1``, ...) acting ``act(obs)``; what it did.
-    With ``model`` (a CAIR), also the trust and both learners' pre-squash means in every state visited.
+    With ``model`` (a CAIR), also the trust and both learners' pre-squash means in every state visited
+    (``normalize``: the env's observation to the model's).
     """
     push_state = getattr(env.unwrapped, "push_state", None)
     steps = approved = spoken = contact = 0
@@ -78,7 +91,7 @@ def rollouts(
         done, total, ever_at_goal, info = False, 0.0, False, {}
         while not done:
             if model is not None:
-                mean_env, mean_teach, delta = learner_means(model, obs)
+                mean_env, mean_teach, delta = learner_means(model, normalize(obs) if normalize else obs)
                 means_env.append(mean_env)
                 means_teach.append(mean_teach)
                 deltas.append(delta)
@@ -128,11 +141,21 @@ def rollouts(
     return result
 
 
-def diagnose(model: Any, env: Any, episodes: int = 20, seed: int = 1000) -> dict[str, Any]:
-    """Every actor's :func:`rollouts` from the same seeded resets."""
+def diagnose(
+    model: Any, env: Any, episodes: int = 20, seed: int = 1000, normalize: Callable[[Any], Any] | None = None
+) -> dict[str, Any]:
+    """Every actor's :func:`rollouts` from the same seeded resets (``normalize``: as in :func:`rollouts`)."""
     key = model.feedback_key
     return {
-        which: rollouts(deterministic_actor(model, which), env, episodes, seed, key, model if which == "blend" else None)
+        which: rollouts(
+            deterministic_actor(model, which, normalize),
+            env,
+            episodes,
+            seed,
+            key,
+            model if which == "blend" else None,
+            normalize,
+        )
         for which in ACTORS
     }
 
@@ -174,6 +197,18 @@ def plot(result: dict[str, Any], path: Path, title: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def load_normalizer(model_path: Path) -> Callable[[Any], Any] | None:
+    """The observation normalization a zoo run saved next to its model (``<env>/vecnormalize.pkl``), if any."""
+    import pickle
+
+    found = sorted(Path(model_path).parent.glob("*/vecnormalize.pkl"))
+    if not found:
+        return None
+    with open(found[0], "rb") as f:  # written by the zoo run itself
+        normalizer = pickle.load(f)
+    return normalizer.normalize_obs
 
 
 def find_run(folder: Path) -> tuple[Path, str, dict[str, Any]]:
@@ -233,7 +268,8 @@ def main(argv: list[str] | None = None) -> int:
     th.set_num_threads(1)
     model = CAIR.load(model_path, device="cpu")
     env = make_env(env_id, hyperparams)
-    result = diagnose(model, env, args.episodes, args.seed)
+    normalize = load_normalizer(model_path)
+    result = diagnose(model, env, args.episodes, args.seed, normalize)
     env.close()
     out = args.out or Path(model_path).parent
     out.mkdir(parents=True, exist_ok=True)
@@ -247,6 +283,7 @@ def main(argv: list[str] | None = None) -> int:
         "model": str(model_path),
         "env_id": env_id,
         "teacher": hyperparams.get("env_wrapper"),
+        "observations_normalized": normalize is not None,
         "summary": summary,
         **result,
     }

@@ -57,6 +57,8 @@ ROWS = [
     Row("bw", "td3", "td3", "BipedalWalker-v3", None),  # the zoo's tuned entry
 ]
 
+NORMALIZE_OBS = "normalize:dict(norm_obs=True, norm_reward=False)"
+
 # Settings of the learner study (the issue "CAIR learns faster than SAC, TD3 and HER"): the shipped CAIR rows with
 # one option changed. Not in the quick profile's default rows; run them into its folder with --only, so that they
 # sit beside the quick profile's baselines (same seeds, steps, evaluations):
@@ -69,6 +71,18 @@ ABLATION_ROWS = [
     Row("rpm", "cair-push-qfilter", "cair", "RobotPushMulti-v0", "cair", ("trust_filter:'q'",)),
     Row("rpm", "cair-pg-entauto", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_ent_coef:'auto'",)),
     Row("rpm", "cair-pg-bc", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.4",)),
+    # Observations normalized (VecNormalize, rewards left alone), as the zoo's Fetch entries do: for every row alike.
+    *[
+        Row("rpm", f"{name}-norm", algo, env_id, conf, (NORMALIZE_OBS,))
+        for name, algo, env_id, conf in [
+            ("cair-push", "cair", "RobotPushMulti-v0", "cair"),
+            ("cair-pg", "cair", "RobotPushMulti-v0", "cair_pg"),
+            ("sac", "sac", "RobotPushMulti-v0", "sac"),
+            ("td3", "td3", "RobotPushMulti-v0", "td3"),
+            ("sac-her", "sac", "RobotPushMultiGoal-v0", "sac"),
+            ("sac-her-6envs", "sac", "RobotPushMultiGoal-v0", "sac_her6"),
+        ]
+    ],
 ]
 
 

@@ -119,3 +119,29 @@ def test_diagnosis_counts_what_the_teacher_says_and_kappa_zero_blend_is_env():
     assert result["teach"]["steps"] == steps == 200
     assert result["teach"]["approved_frac"] == approved / steps
     assert np.isclose(sum(result["blend"]["trust"]["histogram_per_dim"][0]), 200)
+
+
+def test_diagnosis_acts_on_normalized_observations_when_given_a_normalizer():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import gymnasium as gym
+    from diagnose import rollouts
+
+    from sb3_cair import CAIR
+    from sb3_cair.teachers import PushTeacher
+
+    env = PushTeacher(gym.make("RobotPushMulti-v0"))
+    model = CAIR("MlpPolicy", env, policy_kwargs=dict(net_arch=[16, 16]), seed=0)
+    seen = []
+
+    def act(obs):
+        seen.append(obs)
+        return env.action_space.sample() * 0
+
+    rollouts(act, env, 1, 3, model=model, normalize=lambda o: o * 0 + 7)
+    assert len(seen) == 100  # act gets the env's observation (the caller normalizes inside its actor) ...
+    from diagnose import deterministic_actor
+
+    calls = []
+    actor = deterministic_actor(model, "teach", normalize=lambda o: calls.append(o) or o)
+    actor(env.observation_space.sample())
+    assert len(calls) == 1  # ... and an actor built with a normalizer applies it once per call
