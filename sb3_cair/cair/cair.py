@@ -152,8 +152,8 @@ class CAIR(SAC):
         deterministic action towards the actions the teacher approved: after each Teach gradient step, one more
         step of Teach's actor on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over the approved
         transitions (feedback +1) of a batch from Teach's buffer. The ``mean|Q_teach|`` factor (of that
-        batch, not differentiated, at least 1) puts the term on the scale of SAC's actor loss whatever ``teach_gamma`` is,
-        as TD3+BC does (its alpha 2.5 is ``teach_bc_coef`` 0.4)
+        batch, not differentiated, at least 1) puts the term on the scale of SAC's actor loss whatever
+        ``teach_gamma`` is, as TD3+BC does (its alpha 2.5 is ``teach_bc_coef`` 0.4)
     :param teach_updates_per_feedback: ``None`` (default, the paper's): Teach does as many gradient steps as
         Env. A number ``r > 0``: Teach does ``r`` gradient steps per feedback transition stored since its last
         update (fractions carried over), so that a teacher who speaks on a tenth of the steps costs a tenth of
