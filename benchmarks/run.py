@@ -66,6 +66,16 @@ NORMALIZE_OBS = "normalize:dict(norm_obs=True, norm_reward=False)"
 ABLATION_ROWS = [
     Row("bw", "cair-seeable-qfilter", "cair", "BipedalWalker-v3", "cair", ("trust_filter:'q'",)),
     Row("bw", "cair-seeable-bc", "cair", "BipedalWalker-v3", "cair", ("teach_bc_coef:0.4",)),
+    # Without the zoo's SAC exploration (gSDE, log_std_init=-3, use_expln), as the reference code: Env's sigma,
+    # and so the trust and the spread of the actions Teach learns from, are SAC's own.
+    Row(
+        "bw",
+        "cair-seeable-nosde",
+        "cair",
+        "BipedalWalker-v3",
+        "cair",
+        ("use_sde:False", "policy_kwargs:dict(net_arch=[400, 300])"),
+    ),
     Row("rpm", "cair-push-entauto", "cair", "RobotPushMulti-v0", "cair", ("teach_ent_coef:'auto'",)),
     Row("rpm", "cair-push-bc", "cair", "RobotPushMulti-v0", "cair", ("teach_bc_coef:0.4",)),
     Row("rpm", "cair-push-qfilter", "cair", "RobotPushMulti-v0", "cair", ("trust_filter:'q'",)),
