@@ -1,0 +1,71 @@
+"""
+Per-seed figures of a profile folder, for every row and whatever seeds it has finished: the numbers the learner
+study judges settings by (``summarize.py`` compares rows on the seeds all of them have; this does not wait).
+
+    python benchmarks/per_seed.py benchmarks/results/quick [--rows cair-seeable cair-seeable-qfilter sac]
+
+Robot Push Multi: success, mean of all evaluations, and at the end. BipedalWalker-v3: return, mean of the
+evaluations from half the budget (15,000 of the quick profile's 30,000 steps). Both: the row's last evaluation
+by the time SAC's run with the same seed finished ("at SAC's wall-clock"), next to SAC's final evaluation.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from summarize import Run, group, load_runs
+
+
+def late_mean(run: Run, task: str) -> float:
+    if task == "rpm":
+        return float(run.values.mean())
+    return float(run.values[run.steps >= run.steps[-1] / 2].mean())
+
+
+def at_time(run: Run, seconds: float) -> float:
+    """The run's metric at its last evaluation by ``seconds`` of training wall-clock (NaN before its first)."""
+    done = np.nonzero(run.wall <= seconds)[0]
+    return float(run.values[done[-1]]) if len(done) else float("nan")
+
+
+def table(runs: list[Run], task: str, only: list[str] | None) -> list[str]:
+    rows = group(runs, task)
+    sac = {r.seed: r for r in rows.get("sac", [])}
+    metric = "success, mean of all evaluations" if task == "rpm" else "return, mean from half the budget"
+    lines = [
+        f"| row | seed | {metric} | at the end | at SAC's wall-clock (SAC's final) | wall-clock (min) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name in sorted(rows):
+        if only and name not in only:
+            continue
+        for run in sorted(rows[name], key=lambda r: r.seed):
+            ref = sac.get(run.seed)
+            when = "-"
+            if ref is not None and name != "sac":
+                t_ref = float(np.nanmax(ref.wall))
+                when = f"{at_time(run, t_ref):.2f} ({ref.values[-1]:.2f}) at {t_ref / 60:.1f} min"
+            lines.append(
+                f"| {name} | {run.seed} | {late_mean(run, task):.2f} | {run.values[-1]:.2f} | {when} | "
+                f"{run.wall_total / 60:.1f} |"
+            )
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("results", type=Path)
+    parser.add_argument("--rows", nargs="+", help="only these rows (names as in run.py, without the task)")
+    args = parser.parse_args(argv)
+    runs = load_runs(args.results)
+    for task in ("rpm", "bw"):
+        if any(r.task == task for r in runs):
+            print(f"\n{task}\n")
+            print("\n".join(table(runs, task, args.rows)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
