@@ -81,6 +81,9 @@ ABLATION_ROWS = [
     Row("rpm", "cair-push-qfilter", "cair", "RobotPushMulti-v0", "cair", ("trust_filter:'q'",)),
     Row("rpm", "cair-pg-entauto", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_ent_coef:'auto'",)),
     Row("rpm", "cair-pg-bc", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.4",)),
+    # The diagnosis of cair-pg-bc (seed 0) found Teach's actor alone better than the blend (Env's actor has learned
+    # nothing at 20k steps and pulls the blend away): the same with full trust allowed.
+    Row("rpm", "cair-pg-bc-kappa1", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.4", "kappa:1.0")),
     # Observations normalized (VecNormalize, rewards left alone), as the zoo's Fetch entries do: for every row alike.
     *[
         Row("rpm", f"{name}-norm", algo, env_id, conf, (NORMALIZE_OBS,))
