@@ -81,6 +81,10 @@ def test_teach_learning_and_distilled_oracle(tmp_path):
                     str(tmp_path / "oracle.pt")], ["--teacher", "push"]):  # fmt: skip
         run(["benchmarks/teach_learning.py", *teacher, "--steps", "500", "--eval-every", "250", "--episodes", "1",
              "--bound-steps", "10", "--results", str(tmp_path / "tl"), "--name", "tiny", "-p", *tiny])  # fmt: skip
+    run(["benchmarks/teach_learning.py", "--teacher", "pg", "--mode", "cair", "--steps", "500", "--eval-every", "250",
+         "--episodes", "1", "--results", str(tmp_path / "tl"), "--name", "tiny", "-p", *tiny])  # fmt: skip
+    cair_mode = json.loads((tmp_path / "tl" / "pg" / "cair" / "tiny" / "seed_0.json").read_text())
+    assert cair_mode["mode"] == "cair" and len(cair_mode["points"]) == 2
     results = {p.parts[-4]: json.loads(p.read_text()) for p in (tmp_path / "tl").glob("*/teach/tiny/seed_0.json")}
     assert set(results) == {"oracle-tol0.5", "oracle-net-tol0.2", "push"}
     for name, result in results.items():
