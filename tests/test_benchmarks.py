@@ -41,6 +41,8 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert "success, mean of all evaluations" in report
     for png in ("rpm_steps.png", "rpm_wallclock.png"):
         assert (tmp_path / "smoke" / png).stat().st_size > 1000
+    per_seed = run(["benchmarks/per_seed.py", str(tmp_path / "smoke")])
+    assert "| cair-push | 0 |" in per_seed and "| sac | 0 |" in per_seed and "at SAC's wall-clock" in per_seed
     # The diagnosis of the CAIR cell re-creates its teacher from the cell's config.
     cair_cell = tmp_path / "smoke" / "rpm" / "cair-push" / "seed_0"
     run(["benchmarks/diagnose.py", str(cair_cell), "--episodes", "1", "--out", str(tmp_path / "diag")])
