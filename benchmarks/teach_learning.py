@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from _common import code_version, write_result
 from diagnose import deterministic_actor, rollouts
+from distill_oracle import fit
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_RESULTS = HERE / "results" / "teach_learning"
@@ -115,40 +116,6 @@ def teach_alone_classes() -> tuple[type, type]:
                     self._train_teach_towards_approved(gradient_steps, batch_size)
 
     return TeachAlone, TeachAlonePolicy
-
-
-class Regressor:
-    """The supervised bound: an MLP (standardized inputs, tanh output) fit to the oracle's actions by MSE."""
-
-    def __init__(self, obs: np.ndarray, actions: np.ndarray, net_arch: list[int], steps: int, seed: int):
-        import torch as th
-        from torch import nn
-
-        generator = th.Generator().manual_seed(seed)
-        th.manual_seed(seed)
-        self.mean, self.std = obs.mean(axis=0), obs.std(axis=0) + 1e-6
-        layers: list[nn.Module] = []
-        size = obs.shape[1]
-        for width in net_arch:
-            layers += [nn.Linear(size, width), nn.ReLU()]
-            size = width
-        self.net = nn.Sequential(*layers, nn.Linear(size, actions.shape[1]), nn.Tanh())
-        x = th.as_tensor((obs - self.mean) / self.std, dtype=th.float32)
-        y = th.as_tensor(actions, dtype=th.float32)
-        optimizer = th.optim.Adam(self.net.parameters(), lr=1e-3)
-        for _ in range(steps):
-            index = th.randint(len(x), (min(256, len(x)),), generator=generator)
-            loss = ((self.net(x[index]) - y[index]) ** 2).sum(dim=1).mean()
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        import torch as th
-
-        with th.no_grad():
-            x = th.as_tensor((np.atleast_2d(obs) - self.mean) / self.std, dtype=th.float32)
-            return self.net(x).numpy()
 
 
 def approval(teacher: Any, obs: np.ndarray, actions: np.ndarray) -> float:
@@ -268,8 +235,8 @@ def main(argv: list[str] | None = None) -> int:
             point["teach"]["visited_approval"] = approval(env, visited, np.stack([teach_act(o) for o in visited]))
             labelled = model.teach_buffer.observations[:n_labels, 0]
             labels = np.stack([env.normalize(env.oracle_action(o)) for o in labelled])
-            bound = Regressor(labelled, labels, net_arch, args.bound_steps, args.seed)
-            bound_act = lambda o: model.policy.unscale_action(bound(o))[0]  # noqa: E731
+            bound = fit(labelled, labels, net_arch, args.bound_steps, args.seed)  # the same regression as the oracle's
+            bound_act = lambda o: model.policy.unscale_action(bound(np.atleast_2d(o)))[0]  # noqa: E731
             point["supervised"] = closed_loop(bound_act, eval_env, args.episodes)
             point["supervised"]["visited_approval"] = approval(env, visited, np.stack([bound_act(o) for o in visited]))
         points.append(point)
