@@ -121,6 +121,18 @@ PROFILES: dict[str, dict] = {
         "budgets": {"rpm": Budget(20_000, 2_000, 10), "bw": Budget(30_000, 3_000, 5)},
         "params": [],
     },
+    # The learner study's confirmation: the chosen CAIR settings against the baselines on seeds 3-5, which chose
+    # nothing (the ablation used seeds 0-2). Quick budget; all rows timed in the same session, two cells at a
+    # time, so that per-wall-clock comparisons hold. The CAIR rows are the ablation rows the study chose.
+    "confirm": {
+        "seeds": [3, 4, 5],
+        "rows": [
+            "bw/cair-seeable-nosde", "bw/sac", "bw/td3",
+            "rpm/cair-pg-bc", "rpm/sac", "rpm/td3", "rpm/sac-her", "rpm/sac-her-6envs", "rpm/cair-push-bc",
+        ],  # fmt: skip
+        "budgets": {"rpm": Budget(20_000, 2_000, 10), "bw": Budget(30_000, 3_000, 5)},
+        "params": [],
+    },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
         "seeds": list(range(10)),
