@@ -52,6 +52,7 @@ def entries(conf):
 RUNS = (
     [("cair", env_id, None) for env_id in entries("cair.yml")]
     + [("cair", "RobotPushMulti-v0", variant) for variant in ["cair_pg", "cair_noisy", "cair_sparse", "cair_oracle"]]
+    + [("cair", env_id, "cair_paper") for env_id in entries("cair_paper.yml")]
     + [("sac", "RobotPushMulti-v0", None), ("td3", "RobotPushMulti-v0", None), ("sac", "RobotPushMultiGoal-v0", None)]
     + [("sac", "RobotPushMultiGoal-v0", "sac_her6")]
 )
@@ -123,6 +124,28 @@ def test_conf_file_resolution(tmp_path):
     assert resolve_conf_file("cair", "Pendulum-v1", str(own)) == str(own)
     with pytest.raises(ValueError, match="shipped files"):
         resolve_conf_file("cair", "RobotPushMulti-v0", "cair_nope")
+
+
+def test_shipped_setting_differs_from_the_paper_only_where_documented():
+    shipped, paper = (yaml.safe_load((HYPERPARAMS_DIR / f).read_text()) for f in ("cair.yml", "cair_paper.yml"))
+    assert set(paper) == {"RobotPushMulti-v0", "BipedalWalker-v3"}
+
+    def differing(env_id):
+        keys = set(shipped[env_id]) | set(paper[env_id])
+        return {k: (paper[env_id].get(k), shipped[env_id].get(k)) for k in keys if paper[env_id].get(k) != shipped[env_id].get(k)}
+
+    assert differing("RobotPushMulti-v0") == {"teach_bc_coef": (None, 0.4)}
+    assert differing("BipedalWalker-v3") == {
+        "use_sde": (True, None),
+        "policy_kwargs": ("dict(log_std_init=-3, net_arch=[400, 300], use_expln=True)", "dict(net_arch=[400, 300])"),
+    }
+    # The teacher variants keep the shipped learners: only the teacher differs.
+    for variant in ["cair_pg", "cair_noisy", "cair_sparse", "cair_oracle"]:
+        entry = yaml.safe_load((HYPERPARAMS_DIR / f"{variant}.yml").read_text())["RobotPushMulti-v0"]
+        assert {k: v for k, v in entry.items() if k != "env_wrapper"} == {
+            k: v for k, v in shipped["RobotPushMulti-v0"].items() if k != "env_wrapper"
+        }, variant
+        assert entry["env_wrapper"] != shipped["RobotPushMulti-v0"]["env_wrapper"]
 
 
 def test_repo_hyperparams_are_the_shipped_ones():

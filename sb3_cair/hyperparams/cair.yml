@@ -2,7 +2,8 @@
 # Keys CAIR adds to SAC's (see README): kappa, trust, teach_learning_rate, teach_gamma, teach_ent_coef,
 # teach_buffer_size, feedback_key, feedback_horizon. The teacher enters through env_wrapper.
 # Variants that change only the teacher are files of their own: cair_pg.yml, cair_noisy.yml, cair_sparse.yml,
-# cair_oracle.yml (pick one with `-conf cair_pg`).
+# cair_oracle.yml (pick one with `-conf cair_pg`). The paper's setting, as shipped before the learner study
+# (benchmarks/RESULTS.md section 7) changed two things below, is cair_paper.yml (`-conf cair_paper`).
 
 # Robot Push Multi with the push teacher (the paper's main setting).
 # Both learners as in the authors' research code: lr 1e-3, 256x256, batch 256, tau 0.005, gamma 0.99,
@@ -26,10 +27,15 @@ RobotPushMulti-v0: &rpm-push
   teach_gamma: 0.99
   teach_ent_coef: 0.1
   teach_buffer_size: 100000
+  # Not in the paper: pull Teach's actor towards the actions the teacher approved (learner study, RESULTS.md
+  # 7.3; the paper's value, 0, is in cair_paper.yml).
+  teach_bc_coef: 0.4
   policy_kwargs: "dict(net_arch=[256, 256])"
 
 # BipedalWalker-v3 with the seeable teacher (thresholds of the reference code, SeeableTeacher's defaults).
-# Env learner: the zoo's tuned SAC entry for BipedalWalker-v3 (sac.yml of rl-zoo3 2.9); Teach learner and
+# Env learner: the zoo's tuned SAC entry for BipedalWalker-v3 (sac.yml of rl-zoo3 2.9) without its gSDE
+# exploration (use_sde, log_std_init=-3, use_expln), as the reference code: with gSDE, Env's sigma, and so the
+# trust, are gSDE's (learner study, RESULTS.md 7.3; the entry with gSDE is in cair_paper.yml). Teach learner and
 # kappa: the reference code (lr 1e-3, entropy 0.1, kappa 0.9).
 BipedalWalker-v3:
   env_wrapper:
@@ -45,8 +51,7 @@ BipedalWalker-v3:
   train_freq: 64
   gradient_steps: 64
   learning_starts: 10000
-  use_sde: True
-  policy_kwargs: "dict(log_std_init=-3, net_arch=[400, 300], use_expln=True)"
+  policy_kwargs: "dict(net_arch=[400, 300])"
   kappa: 0.9
   teach_learning_rate: !!float 1e-3
   teach_ent_coef: 0.1

@@ -22,5 +22,6 @@ RobotPushMulti-v0:
   teach_gamma: 0.99
   teach_ent_coef: 0.1
   teach_buffer_size: 100000
+  teach_bc_coef: 0.4
   policy_kwargs: "dict(net_arch=[256, 256])"
 
