@@ -18,9 +18,13 @@
   - - gym_packages
     - []
   - - hyperparams
-    - null
+    - policy_kwargs:
+        net_arch:
+        - 400
+        - 300
+      use_sde: false
   - - log_folder
-    - /work/main/benchmarks/results/quick/bw/cair-seeable/seed_1/logs
+    - logs
   - - log_interval
     - -1
   - - max_total_trials

@@ -22,7 +22,9 @@
   - - policy
     - MlpPolicy
   - - policy_kwargs
-    - dict(log_std_init=-3, net_arch=[400, 300], use_expln=True)
+    - net_arch:
+      - 400
+      - 300
   - - tau
     - 0.02
   - - teach_ent_coef
@@ -32,4 +34,4 @@
   - - train_freq
     - 64
   - - use_sde
-    - true
+    - false

@@ -18,7 +18,11 @@
   - - gym_packages
     - []
   - - hyperparams
-    - null
+    - policy_kwargs:
+        net_arch:
+        - 400
+        - 300
+      use_sde: false
   - - log_folder
     - logs
   - - log_interval

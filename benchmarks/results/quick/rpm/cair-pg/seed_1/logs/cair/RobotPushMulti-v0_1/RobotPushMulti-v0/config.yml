@@ -25,6 +25,8 @@
     - dict(net_arch=[256, 256])
   - - tau
     - 0.005
+  - - teach_bc_coef
+    - 0.4
   - - teach_buffer_size
     - 100000
   - - teach_ent_coef

@@ -18,9 +18,9 @@
   - - gym_packages
     - []
   - - hyperparams
-    - null
+    - teach_bc_coef: 0.4
   - - log_folder
-    - /work/main/benchmarks/results/quick/rpm/cair-push/seed_2/logs
+    - logs
   - - log_interval
     - -1
   - - max_total_trials
