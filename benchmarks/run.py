@@ -99,6 +99,12 @@ ABLATION_ROWS = [
 ]
 
 
+CONFIRM_ROWS = [
+    *["bw/cair-seeable-nosde", "bw/sac", "bw/td3"],
+    *["rpm/cair-pg-bc", "rpm/sac", "rpm/td3", "rpm/sac-her", "rpm/sac-her-6envs", "rpm/cair-push-bc"],
+]
+
+
 @dataclass(frozen=True)
 class Budget:
     steps: int
@@ -126,10 +132,7 @@ PROFILES: dict[str, dict] = {
     # time, so that per-wall-clock comparisons hold. The CAIR rows are the ablation rows the study chose.
     "confirm": {
         "seeds": [3, 4, 5],
-        "rows": [
-            "bw/cair-seeable-nosde", "bw/sac", "bw/td3",
-            "rpm/cair-pg-bc", "rpm/sac", "rpm/td3", "rpm/sac-her", "rpm/sac-her-6envs", "rpm/cair-push-bc",
-        ],  # fmt: skip
+        "rows": CONFIRM_ROWS,
         "budgets": {"rpm": Budget(20_000, 2_000, 10), "bw": Budget(30_000, 3_000, 5)},
         "params": [],
     },

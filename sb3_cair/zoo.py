@@ -196,10 +196,23 @@ def train(argv: list[str] | None = None) -> None:
     zoo_train()
 
 
+class _CAIRToEnjoy(CAIR):
+    """CAIR for the zoo's ``enjoy``: the zoo shrinks the replay buffer only for its own off-policy algorithms, so
+    this loads with both of CAIR's buffers at one transition (a model that only acts needs none)."""
+
+    @classmethod
+    def load(cls, path, env=None, device="auto", custom_objects=None, print_system_info=False, force_reset=True, **kwargs):  # type: ignore[no-untyped-def, override]
+        kwargs.setdefault("buffer_size", 1)
+        kwargs.setdefault("teach_buffer_size", 1)
+        return CAIR.load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+
+
 def enjoy(argv: list[str] | None = None) -> None:
     """The zoo's ``enjoy`` with CAIR registered (it reads the hyperparameters saved with the run)."""
     register_cair()
+    from rl_zoo3 import utils
     from rl_zoo3.enjoy import enjoy as zoo_enjoy
 
+    utils.ALGOS["cair"] = _CAIRToEnjoy
     sys.argv = [sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
     zoo_enjoy()

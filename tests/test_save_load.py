@@ -103,3 +103,145 @@ def test_saved_file_has_no_pickled_buffers(tmp_path):
     size = (tmp_path / "cair.zip").stat().st_size
     assert size < 500_000, size  # networks and optimizers only
     assert pickle.dumps(model.teach_buffer)  # the buffer itself pickles (save_replay_buffer)
+
+
+# ---------------------------------------------------------------- settings that save, load and resume keep
+
+
+def _obs(env, n=20):
+    return np.stack([env.observation_space.sample() for _ in range(n)])
+
+
+def test_blend_settings_set_on_the_policy_are_saved(tmp_path):
+    env = taught_pendulum()
+    model = CAIR("MlpPolicy", env, learning_starts=50, batch_size=32, policy_kwargs=SMALL, seed=0)
+    model.learn(100)
+    model.policy.kappa = 0.3
+    model.policy.trust_measure = "reference"
+    model.save(tmp_path / "cair")
+    loaded = CAIR.load(tmp_path / "cair", env=env)
+    assert loaded.kappa == 0.3 and loaded.policy.trust_measure == "reference"
+    obs = _obs(env)
+    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0], loaded.predict(obs, deterministic=True)[0])
+
+
+@pytest.mark.parametrize("how", ["keyword", "custom_objects"])
+def test_load_applies_blend_settings(tmp_path, how):
+    env = taught_pendulum()
+    CAIR("MlpPolicy", env, policy_kwargs=SMALL, seed=0).save(tmp_path / "cair")
+    settings = dict(kappa=0.2, trust="reference", trust_filter="q")
+    if how == "keyword":
+        loaded = CAIR.load(tmp_path / "cair", env=env, **settings)
+    else:
+        loaded = CAIR.load(tmp_path / "cair", env=env, custom_objects=dict(settings))
+    assert (loaded.kappa, loaded.policy.kappa, loaded.policy.trust_measure, loaded.policy.trust_filter) == (
+        0.2, 0.2, "reference", "q",
+    )  # fmt: skip
+    assert loaded.trust(_obs(env)).shape == (20, 1)  # the method, not shadowed by the keyword
+    assert not {"kappa", "trust", "trust_filter"} & set(vars(loaded))
+    loaded.save(tmp_path / "again")
+    again = CAIR.load(tmp_path / "again", env=env)
+    assert (again.kappa, again.policy.trust_measure, again.policy.trust_filter) == (0.2, "reference", "q")
+
+
+def test_load_refuses_bad_blend_settings_before_loading(tmp_path):
+    env = taught_pendulum()
+    CAIR("MlpPolicy", env, policy_kwargs=SMALL).save(tmp_path / "cair")
+    with pytest.raises(ValueError, match="kappa must be in"):
+        CAIR.load(tmp_path / "cair", env=env, kappa=1.5)
+    with pytest.raises(ValueError, match="trust must be one of"):
+        CAIR.load(tmp_path / "cair", env=env, trust="mine")
+    with pytest.raises(ValueError, match="two values for kappa"):
+        CAIR.load(tmp_path / "cair", env=env, kappa=0.2, custom_objects={"kappa": 0.3})
+
+
+def test_conflicting_blend_settings_are_refused():
+    env = taught_pendulum()
+    with pytest.raises(ValueError, match="disagree"):
+        CAIR("MlpPolicy", env, kappa=0.2, policy_kwargs=dict(kappa=0.9))
+    with pytest.raises(ValueError, match="disagree"):
+        CAIR("MlpPolicy", env, policy_kwargs=dict(trust="reference"))
+    model = CAIR("MlpPolicy", env, kappa=0.4, policy_kwargs=dict(kappa=0.4, **SMALL))  # the same value twice is fine
+    assert model.kappa == 0.4
+
+
+def _delayed_pendulum():
+    from sb3_cair.teachers import DelayedFeedback
+
+    return DelayedFeedback(taught_pendulum(silent_every=0), steps=3)
+
+
+def test_resume_with_a_delayed_teacher_without_the_buffer_warns_once(tmp_path):
+    env = _delayed_pendulum()
+    # Unseeded: a seeded model reseeds the env at its first reset, which starts the teacher's stream afresh.
+    model = CAIR("MlpPolicy", env, learning_starts=1000, policy_kwargs=SMALL)
+    model.learn(60)
+    model.save(tmp_path / "cair")
+    model.save_replay_buffer(tmp_path / "buffers.pkl")
+    loaded = CAIR.load(tmp_path / "cair", env=env)  # the teacher's pending feedback is about earlier steps
+    with pytest.warns(UserWarning, match="dropped") as caught:
+        loaded.learn(20, reset_num_timesteps=False)
+    assert sum("dropped" in str(w.message) for w in caught) == 1
+    # the first steps' feedback was about transitions the loaded model never saw; the rest is stored
+    assert 0 < loaded.teach_buffer.size() < 20
+
+    with_buffer = CAIR.load(tmp_path / "cair", env=env)
+    with_buffer.load_replay_buffer(tmp_path / "buffers.pkl")
+    before = with_buffer.teach_buffer.size()
+    import warnings as w
+
+    with w.catch_warnings():
+        w.simplefilter("error")  # nothing is dropped: the recent transitions came back with the buffer
+        with_buffer.learn(20, reset_num_timesteps=False)
+    assert with_buffer.teach_buffer.size() == before + 20
+
+
+def test_credit_to_unseen_history_in_a_fresh_model_says_what_to_do():
+    model = CAIR("MlpPolicy", taught_pendulum(), learning_starts=1000, policy_kwargs=SMALL)
+    model._setup_learn(10)
+    infos = [{"feedback": 1, "feedback_steps_ago": 2}]
+    with pytest.raises(ValueError, match="load_replay_buffer"):
+        model._read_feedback(infos)
+
+
+def test_steps_ago_as_a_0d_array():
+    from sb3_cair.common.feedback import validate_steps_ago
+
+    assert validate_steps_ago(np.array(2), "feedback_steps_ago", 10) == (2,)
+    with pytest.raises(ValueError, match="non-negative integers"):
+        validate_steps_ago(np.array(-1), "feedback_steps_ago", 10)
+
+
+def test_reset_noise_resamples_both_learners_gsde_matrices():
+    model = CAIR("MlpPolicy", taught_pendulum(), use_sde=True, policy_kwargs=SMALL, seed=0)
+    env_before = model.actor.action_dist.exploration_mat.clone()
+    teach_before = model.teach_actor.action_dist.exploration_mat.clone()
+    model.policy.reset_noise()
+    assert not th.equal(model.actor.action_dist.exploration_mat, env_before)
+    assert not th.equal(model.teach_actor.action_dist.exploration_mat, teach_before)
+
+
+def test_enjoy_loads_without_full_size_buffers(tmp_path):
+    from sb3_cair.zoo import _CAIRToEnjoy
+
+    env = taught_pendulum()
+    CAIR("MlpPolicy", env, policy_kwargs=SMALL).save(tmp_path / "cair")
+    loaded = _CAIRToEnjoy.load(tmp_path / "cair", env=env)
+    assert type(loaded) is CAIR and loaded.replay_buffer.buffer_size == 1 and loaded.teach_buffer.buffer_size == 1
+
+
+@pytest.mark.filterwarnings("ignore::torch.jit.TracerWarning")  # torch.distributions' argument checks
+def test_exported_blend_acts_as_predict():
+    from sb3_cair.cair import ExportableBlend
+
+    env = taught_pendulum()
+    model = CAIR("MlpPolicy", env, learning_starts=50, batch_size=32, policy_kwargs=SMALL, seed=0)
+    model.learn(150)
+    model.policy.set_training_mode(False)
+    obs = _obs(env).astype(np.float32)
+    traced = th.jit.trace(ExportableBlend(model.policy), th.as_tensor(obs))
+    with th.no_grad():
+        exported = model.policy.unscale_action(traced(th.as_tensor(obs)).numpy())
+        env_only = model.policy.unscale_action(model.actor(th.as_tensor(obs), deterministic=True).numpy())
+    np.testing.assert_allclose(exported, model.predict(obs, deterministic=True)[0], atol=1e-6)
+    assert not np.allclose(env_only, exported)  # exporting model.actor would lose the teacher's part

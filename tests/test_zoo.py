@@ -80,6 +80,17 @@ def test_enjoy_saved_model(tmp_path):
     assert "Mean reward" in result.stdout or "Episode Reward" in result.stdout
 
 
+@pytest.mark.expensive
+def test_trained_agent_continues_with_the_yaml_kappa(tmp_path):
+    train(tmp_path, "cair", "Pendulum-v1", "-params", "learning_starts:100", "batch_size:64")
+    first = tmp_path / "logs" / "cair" / "Pendulum-v1_1" / "Pendulum-v1.zip"
+    train(tmp_path, "cair", "Pendulum-v1", "--trained-agent", str(first), "-params", "kappa:0.3", "trust:'reference'")
+    from sb3_cair import CAIR
+
+    continued = CAIR.load(tmp_path / "logs" / "cair" / "Pendulum-v1_2" / "Pendulum-v1.zip")
+    assert continued.kappa == 0.3 and continued.policy.trust_measure == "reference"
+
+
 OPTIMIZE = [
     "-optimize", "--n-jobs", "1", "--sampler", "random", "--pruner", "none", "--n-evaluations", "1",
     "--eval-episodes", "1", "--no-optim-plots", "-params", "learning_starts:100",
@@ -131,8 +142,8 @@ def test_shipped_setting_differs_from_the_paper_only_where_documented():
     assert set(paper) == {"RobotPushMulti-v0", "BipedalWalker-v3"}
 
     def differing(env_id):
-        keys = set(shipped[env_id]) | set(paper[env_id])
-        return {k: (paper[env_id].get(k), shipped[env_id].get(k)) for k in keys if paper[env_id].get(k) != shipped[env_id].get(k)}
+        old, new = paper[env_id], shipped[env_id]
+        return {k: (old.get(k), new.get(k)) for k in set(old) | set(new) if old.get(k) != new.get(k)}
 
     assert differing("RobotPushMulti-v0") == {"teach_bc_coef": (None, 0.4)}
     assert differing("BipedalWalker-v3") == {

@@ -41,6 +41,9 @@ from sb3_cair.common.feedback import (
 
 SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
 
+#: The blend's settings, kept by the policy: ``CAIR.load`` applies them instead of SB3's attribute update.
+_BLEND_SETTINGS = ("kappa", "trust", "trust_filter")
+
 # Attributes that SAC's update reads, paired with the Teach learner's counterparts. Exchanging them
 # lets the Teach learner be trained by SAC's own ``train`` (same losses, same code), on its own
 # networks, buffer, discount, entropy coefficient and learning-rate schedule.
@@ -111,7 +114,9 @@ class CAIR(SAC):
     Paper: "Environment Guided Interactive Reinforcement Learning: Learning from Binary Feedback in
     High-Dimensional Robot Task Environments" (extended abstract); research code: AABL-Lab/IROS2022_CAIR.
 
-    The Env learner's defaults are SAC's, so that ``kappa=0`` is SAC. The Teach learner's defaults come from
+    The Env learner's defaults are SAC's, so that ``kappa=0`` is SAC in distribution: CAIR acts from Env's
+    actor alone and Env learns as SAC does; Teach still trains, drawing from the same random streams, so a
+    seeded run is not SAC's run with that seed step for step. The Teach learner's defaults come from
     the authors' research code: learning rate 1e-3, gamma 0.99, a fixed entropy coefficient of 0.1 (their
     entropy weight 1 with reward scale 10), a buffer of 100_000 transitions.
 
@@ -231,9 +236,15 @@ class CAIR(SAC):
         if action_space is not None and not isinstance(action_space, spaces.Box):
             raise ValueError(f"CAIR needs a continuous (Box) action space, got {action_space}.")
         policy_kwargs = dict(policy_kwargs or {})
-        policy_kwargs["kappa"] = validate_kappa(policy_kwargs.get("kappa", kappa))
-        policy_kwargs["trust"] = validate_trust(policy_kwargs.get("trust", trust))
-        policy_kwargs["trust_filter"] = validate_trust_filter(policy_kwargs.get("trust_filter", trust_filter))
+        for name, value in (("kappa", kappa), ("trust", trust), ("trust_filter", trust_filter)):
+            if name in policy_kwargs and policy_kwargs[name] != value:
+                raise ValueError(
+                    f"{name}={value!r} and policy_kwargs[{name!r}]={policy_kwargs[name]!r} disagree: give {name} once, "
+                    f"as CAIR's own argument (CAIR(..., {name}={policy_kwargs[name]!r}))."
+                )
+        policy_kwargs["kappa"] = validate_kappa(kappa)
+        policy_kwargs["trust"] = validate_trust(trust)
+        policy_kwargs["trust_filter"] = validate_trust_filter(trust_filter)
         try:
             teach_bc_coef = float(teach_bc_coef)
         except (TypeError, ValueError):
@@ -305,6 +316,8 @@ class CAIR(SAC):
         self.teach_ent_coef_optimizer: th.optim.Adam | None = None
         self.teach_ent_coef_tensor: th.Tensor | None = None
         self._teach_n_updates = 0
+        self._history_unknown = False  # True after load, until load_replay_buffer restores the recent transitions
+        self._dropped_credit_warned = False
         self._reset_rollout_stats()
         if _init_setup_model:
             self._setup_model()
@@ -366,6 +379,13 @@ class CAIR(SAC):
         if hasattr(self, "policy"):
             self.policy.kappa = value
 
+    def _sync_blend_settings(self) -> None:
+        """Copy the policy's blend settings (which users may set on ``model.policy``) into what is saved."""
+        if hasattr(self, "policy"):
+            self.policy_kwargs.update(
+                kappa=self.policy.kappa, trust=self.policy.trust_measure, trust_filter=self.policy.trust_filter
+            )
+
     def trust(self, observation: np.ndarray | dict[str, np.ndarray]) -> np.ndarray:
         """
         The per-dimension trust ``delta`` CAIR puts in the teacher's policy.
@@ -400,10 +420,22 @@ class CAIR(SAC):
                 # The transition being stored now is offset 0, hence the +1.
                 available = len(self._recent[i]) + 1 if i < len(self._recent) else 1
                 if max(offsets) >= available:
-                    raise ValueError(
-                        f"info[{offsets_key!r}]{where} = {info.get(offsets_key)!r} refers to a transition before the "
-                        f"first one this learner saw ({available - 1} earlier transitions are known)."
-                    )
+                    if not self._history_unknown:
+                        raise ValueError(
+                            f"info[{offsets_key!r}]{where} = {info.get(offsets_key)!r} refers to a transition before "
+                            f"the first one this learner saw ({available - 1} earlier transitions are known). If this "
+                            "model was loaded to resume training, load its replay buffer too "
+                            "(model.load_replay_buffer(path)), which brings back the recent transitions."
+                        )
+                    known = tuple(offset for offset in offsets if offset < available)
+                    if not self._dropped_credit_warned:
+                        warnings.warn(
+                            f"info[{offsets_key!r}]{where} = {info.get(offsets_key)!r} credits transitions from before "
+                            "this model was loaded, which are unknown (the replay buffer was not loaded): that "
+                            "feedback is dropped. Load the replay buffer with the model to keep it. (Warned once.)"
+                        )
+                        self._dropped_credit_warned = True
+                    offsets = known
             result.append((value, offsets))
         return result
 
@@ -551,6 +583,68 @@ class CAIR(SAC):
 
     # ------------------------------------------------------------------ saving
 
+    def save(
+        self,
+        path: str | pathlib.Path | io.BufferedIOBase,
+        exclude: Any = None,
+        include: Any = None,
+    ) -> None:
+        self._sync_blend_settings()
+        super().save(path, exclude=exclude, include=include)
+
+    @classmethod
+    def load(  # type: ignore[override]
+        cls: type[SelfCAIR],
+        path: str | pathlib.Path | io.BufferedIOBase,
+        env: GymEnv | None = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> SelfCAIR:
+        """
+        Load a model saved by :meth:`save` (SB3's ``load``; the file is a zip archive holding a pickle:
+        load only files you trust).
+
+        ``kappa``, ``trust`` and ``trust_filter``, as keywords or in ``custom_objects``, are validated and applied
+        to the loaded policy (rl-zoo3's ``--trained-agent`` passes the YAML's values this way), so that training
+        continues with them; other keywords act as in SB3.
+        """
+        custom_objects = dict(custom_objects or {})
+        blend: dict[str, Any] = {}
+        for source in (custom_objects, kwargs):
+            for name in _BLEND_SETTINGS:
+                if name in source:
+                    value = source.pop(name)
+                    if name in blend and blend[name] != value:
+                        raise ValueError(f"CAIR.load got two values for {name}: {blend[name]!r} and {value!r}.")
+                    blend[name] = value
+        checks = {"kappa": validate_kappa, "trust": validate_trust, "trust_filter": validate_trust_filter}
+        blend = {name: checks[name](value) for name, value in blend.items()}  # before anything is loaded
+        model = super().load(
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
+        for name in _BLEND_SETTINGS:  # written by older versions, which let these keywords into the instance dict
+            model.__dict__.pop(name, None)
+        if "kappa" in blend:
+            model.policy.kappa = blend["kappa"]
+        if "trust" in blend:
+            model.policy.trust_measure = blend["trust"]
+        if "trust_filter" in blend:
+            model.policy.trust_filter = blend["trust_filter"]
+        model._sync_blend_settings()
+        # Transitions seen before the save are unknown until load_replay_buffer brings them back: feedback
+        # that a delayed teacher credits to them is dropped (with one warning) rather than refused.
+        model._history_unknown = True
+        return model
+
     def _excluded_save_params(self) -> list[str]:
         return [
             *super()._excluded_save_params(),
@@ -561,6 +655,8 @@ class CAIR(SAC):
             "teach_batch_norm_stats",
             "teach_batch_norm_stats_target",
             "_recent",
+            "_history_unknown",
+            "_dropped_credit_warned",
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -588,7 +684,8 @@ class CAIR(SAC):
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
         """
         Load what :meth:`save_replay_buffer` wrote. A plain SB3 replay buffer (e.g. saved by SAC) is accepted
-        for the Env learner, with a warning; Teach's buffer is then left as it is.
+        for the Env learner, with a warning; Teach's buffer is then left as it is. The file is a pickle, read
+        with SB3's ``load_from_pkl``: load only files you trust.
 
         :param path: the pickle file
         :param truncate_last_traj: as in SB3 (only for a ``HerReplayBuffer``)
@@ -616,3 +713,4 @@ class CAIR(SAC):
             buffer.device = self.device  # as SB3 does (GH#1561)
         self.replay_buffer, self.teach_buffer = env_buffer, teach_buffer
         self._recent = [deque(r, maxlen=self.feedback_horizon + 1) for r in recent]
+        self._history_unknown = False

@@ -192,6 +192,11 @@ class CAIRPolicy(SACPolicy):
         data.update(kappa=self._kappa, trust=self._trust, trust_filter=self._trust_filter)
         return data
 
+    def reset_noise(self, batch_size: int = 1) -> None:
+        """Sample new gSDE exploration matrices for both learners' actors (gSDE only)."""
+        super().reset_noise(batch_size=batch_size)
+        self.teach_actor.reset_noise(batch_size=batch_size)
+
     def set_training_mode(self, mode: bool) -> None:
         super().set_training_mode(mode)
         self.teach_actor.set_training_mode(mode)
@@ -230,6 +235,27 @@ class CAIRPolicy(SACPolicy):
         """The per-dimension trust ``delta`` in the teacher for a batch of observations, shape (batch, action_dim)."""
         with th.no_grad():
             return self.blended_distribution(observation)[1]
+
+
+class ExportableBlend(th.nn.Module):
+    """
+    CAIR's deterministic action as a plain ``torch.nn.Module`` (observation tensor in, action in [-1, 1] out),
+    for ``torch.onnx.export`` or ``torch.jit.trace``. Exporting ``model.actor``, as SB3's export recipe does
+    for SAC, gives the Env learner's action alone, not CAIR's blend.
+
+    The observation must be preprocessed as the policy expects (SB3's ``obs_to_tensor``: flattened Box
+    observations need nothing); rescale the output to the env's bounds with ``policy.unscale_action``.
+
+    :param policy: a CAIR policy (``model.policy``); its blend settings at export time are baked in
+    """
+
+    def __init__(self, policy: CAIRPolicy):
+        super().__init__()
+        self.policy = policy
+
+    def forward(self, observation: th.Tensor) -> th.Tensor:
+        distribution, _ = self.policy.blended_distribution(observation)
+        return distribution.get_actions(deterministic=True)
 
 
 MlpPolicy = CAIRPolicy

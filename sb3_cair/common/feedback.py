@@ -62,7 +62,7 @@ def validate_steps_ago(value: Any, key: str, horizon: int, where: str = "") -> t
     """
     Check the credit offsets of one step and return them as a tuple of non-negative ints.
 
-    :param value: ``None`` (meaning ``0``), an int, or a sequence of ints
+    :param value: ``None`` (meaning ``0``), an int (or a 0-d integer array), or a sequence of ints
     :param key: the info key it was read from (for the error message)
     :param horizon: the largest offset the learner can still credit
     :param where: extra context for the error message
@@ -70,6 +70,8 @@ def validate_steps_ago(value: Any, key: str, horizon: int, where: str = "") -> t
     """
     if value is None:
         return (0,)
+    if isinstance(value, np.ndarray) and value.ndim == 0:  # a 0-d array, as validate_feedback accepts
+        value = value.item()
     offsets = tuple(value) if isinstance(value, (Sequence, np.ndarray)) and not isinstance(value, str) else (value,)
     if len(offsets) == 0:
         raise ValueError(f"info[{key!r}]{where} is empty: give at least one offset (0 = this transition).")

@@ -63,7 +63,8 @@ class OracleTeacher(Teacher):
 
     :param env: the environment to teach on
     :param policy: an SB3 model (anything with ``predict(obs, deterministic=True)``), a path to a saved SB3 model,
-        or a callable ``obs -> action``. ``None`` uses the task's scripted expert (Robot Push Multi only).
+        or a callable ``obs -> action``. ``None`` uses the task's scripted expert (Robot Push Multi only). A saved
+        model is a zip archive that holds pickles, loaded with SB3's ``load``: load only files you trust.
     :param tolerance: largest per-dimension gap (normalized units) still approved
     :param algo: when ``policy`` is a path: the algorithm that saved it (``"sac"``, ``"td3"``, ``"cair"``, ...);
         ``None`` tries them in turn
