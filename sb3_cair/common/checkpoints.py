@@ -1,0 +1,184 @@
+"""
+Checkpoints that a kill cannot corrupt, and resuming from the latest one in one call.
+
+A CAIR run with a person teaching cannot be repeated, and a run on a cluster is killed and restarted as a
+matter of course. :class:`AtomicCheckpointCallback` saves the model, both replay buffers (with the recent
+transitions that delayed feedback may still be credited to) and the ``VecNormalize`` statistics; every file is
+written under a temporary name and renamed into place, and a small manifest naming the files of the latest
+complete checkpoint is written (the same way) last. A kill at any moment leaves the previous checkpoint whole.
+:func:`load_latest_checkpoint` loads what the manifest names::
+
+    from sb3_cair.common.checkpoints import AtomicCheckpointCallback, load_latest_checkpoint
+
+    model = load_latest_checkpoint("checkpoints/", env=env)  # None when there is no checkpoint yet
+    if model is None:
+        model = CAIR("MlpPolicy", env, seed=0)
+    remaining = 100_000 - model.num_timesteps
+    model.learn(remaining, callback=AtomicCheckpointCallback(5_000, "checkpoints/"), reset_num_timesteps=False)
+
+A checkpoint is taken between two of the learner's collection rounds, after the gradient steps of the last one:
+the model, its step counters and its buffers then describe the same moment, the one an uninterrupted run
+reaches when ``learn`` returns. Resumed with the same seed, a run continues as a run that saved and loaded at
+that step would (``tests/test_resume.py`` checks it bit for bit on CPU). The environment is reset on resume:
+the episode that was running when the run was killed is cut there, as with any load.
+
+The files are SB3's: a zip archive holding pickles (the model) and pickles (buffers, statistics). Load only
+checkpoints you trust.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.type_aliases import GymEnv
+
+MANIFEST_SUFFIX = "_latest.json"
+
+
+def _replace_atomically(write: Any, final: Path) -> None:
+    """Call ``write(temporary_path)``, then rename the temporary file to ``final`` (atomic on POSIX and Windows)."""
+    temporary = final.with_name(f"{final.stem}.partial{final.suffix}")  # keeps the extension SB3's savers expect
+    write(str(temporary))
+    os.replace(temporary, final)
+
+
+class AtomicCheckpointCallback(CheckpointCallback):
+    """
+    SB3's :class:`~stable_baselines3.common.callbacks.CheckpointCallback`, made safe to kill and easy to resume
+    (see the module's docstring). Replay buffers and ``VecNormalize`` statistics are saved by default.
+
+    :param save_freq: take a checkpoint every ``save_freq`` environment steps (all envs together)
+    :param save_path: folder of the checkpoints
+    :param name_prefix: prefix of the files (``<prefix>_<steps>_steps.zip``, ``<prefix>_latest.json``, ...)
+    :param save_replay_buffer: also save the replay buffers (CAIR: both learners', in one file)
+    :param save_vecnormalize: also save the ``VecNormalize`` statistics, if the model's env has them
+    :param keep_last: how many checkpoints to keep (older ones are deleted once a newer one is complete);
+        ``None`` keeps all
+    :param verbose: 2 prints each checkpoint
+    """
+
+    def __init__(
+        self,
+        save_freq: int,
+        save_path: str | os.PathLike,
+        name_prefix: str = "cair",
+        save_replay_buffer: bool = True,
+        save_vecnormalize: bool = True,
+        keep_last: int | None = 2,
+        verbose: int = 0,
+    ):
+        if not (isinstance(save_freq, int) and save_freq > 0):
+            raise ValueError(f"save_freq must be a positive number of steps, got {save_freq!r}.")
+        if keep_last is not None and not (isinstance(keep_last, int) and keep_last >= 1):
+            raise ValueError(f"keep_last must be None (keep all) or an integer >= 1, got {keep_last!r}.")
+        super().__init__(save_freq, str(save_path), name_prefix, save_replay_buffer, save_vecnormalize, verbose)
+        self.keep_last = keep_last
+        self._next_checkpoint = save_freq
+        self._saved: list[list[Path]] = []
+
+    def _init_callback(self) -> None:
+        super()._init_callback()
+        # A resumed model starts with its step count: the next checkpoint is the next multiple of save_freq.
+        self._next_checkpoint = (self.model.num_timesteps // self.save_freq + 1) * self.save_freq
+
+    def _on_step(self) -> bool:
+        return True  # checkpoints are taken between collection rounds, see _on_rollout_start
+
+    def _on_rollout_start(self) -> None:
+        if self.model.num_timesteps >= self._next_checkpoint:
+            self.save_checkpoint()
+            self._next_checkpoint = (self.model.num_timesteps // self.save_freq + 1) * self.save_freq
+
+    def save_checkpoint(self) -> Path:
+        """Take a checkpoint now; return the manifest's path."""
+        folder = Path(self.save_path)
+        files: dict[str, str | None] = {"model": None, "replay_buffer": None, "vecnormalize": None}
+        written: list[Path] = []
+        model_path = Path(self._checkpoint_path(extension="zip"))
+        _replace_atomically(self.model.save, model_path)
+        files["model"], written = model_path.name, [model_path]
+        if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
+            buffer_path = Path(self._checkpoint_path("replay_buffer_", extension="pkl"))
+            _replace_atomically(self.model.save_replay_buffer, buffer_path)  # type: ignore[attr-defined]
+            files["replay_buffer"] = buffer_path.name
+            written.append(buffer_path)
+        vec_normalize = self.model.get_vec_normalize_env()
+        if self.save_vecnormalize and vec_normalize is not None:
+            stats_path = Path(self._checkpoint_path("vecnormalize_", extension="pkl"))
+            _replace_atomically(vec_normalize.save, stats_path)
+            files["vecnormalize"] = stats_path.name
+            written.append(stats_path)
+        manifest = folder / f"{self.name_prefix}{MANIFEST_SUFFIX}"
+        record = {"num_timesteps": int(self.model.num_timesteps), **files}
+        _replace_atomically(lambda path: Path(path).write_text(json.dumps(record, indent=1)), manifest)
+        if self.verbose >= 2:
+            print(f"Checkpoint at {self.model.num_timesteps} steps: {', '.join(p.name for p in written)}")
+        self._saved.append(written)
+        if self.keep_last is not None:
+            while len(self._saved) > self.keep_last:
+                for path in self._saved.pop(0):
+                    path.unlink(missing_ok=True)
+        return manifest
+
+
+def latest_checkpoint(save_path: str | os.PathLike, name_prefix: str = "cair") -> dict[str, Any] | None:
+    """
+    The latest complete checkpoint in ``save_path``: ``num_timesteps`` and the paths of ``model``,
+    ``replay_buffer`` and ``vecnormalize`` (``None`` where not saved); ``None`` if there is no checkpoint.
+
+    :raises ValueError: if the manifest is not one :class:`AtomicCheckpointCallback` wrote, or names a missing file
+    """
+    folder = Path(save_path)
+    manifest = folder / f"{name_prefix}{MANIFEST_SUFFIX}"
+    if not manifest.exists():
+        return None
+    try:
+        record = json.loads(manifest.read_text())
+        steps = int(record["num_timesteps"])
+        names = {key: record[key] for key in ("model", "replay_buffer", "vecnormalize")}
+    except (ValueError, KeyError, TypeError) as error:
+        raise ValueError(
+            f"{manifest} is not a checkpoint manifest written by AtomicCheckpointCallback ({error!r}); "
+            "delete it or point to another folder."
+        ) from None
+    paths = {key: (folder / name if name else None) for key, name in names.items()}
+    missing = [str(path) for path in paths.values() if path is not None and not path.exists()]
+    if missing:
+        raise ValueError(f"{manifest} names files that are not there: {missing}; were they moved or deleted?")
+    return {"num_timesteps": steps, **paths}
+
+
+def load_latest_checkpoint(
+    save_path: str | os.PathLike,
+    env: GymEnv | None = None,
+    name_prefix: str = "cair",
+    algo: type | None = None,
+    **load_kwargs: Any,
+) -> Any | None:
+    """
+    Load the model and replay buffers of the latest complete checkpoint in ``save_path`` (``None`` if none).
+
+    With ``VecNormalize``, load its statistics into your env first
+    (``VecNormalize.load(latest_checkpoint(save_path)["vecnormalize"], venv)``) and pass that env.
+
+    :param save_path: the folder given to :class:`AtomicCheckpointCallback`
+    :param env: the environment to continue on
+    :param name_prefix: the callback's ``name_prefix``
+    :param algo: the class that saved the model (default :class:`~sb3_cair.CAIR`)
+    :param load_kwargs: passed to ``algo.load``
+    """
+    checkpoint = latest_checkpoint(save_path, name_prefix)
+    if checkpoint is None:
+        return None
+    if algo is None:
+        from sb3_cair.cair import CAIR
+
+        algo = CAIR
+    model = algo.load(checkpoint["model"], env=env, **load_kwargs)  # type: ignore[attr-defined]
+    if checkpoint["replay_buffer"] is not None:
+        model.load_replay_buffer(checkpoint["replay_buffer"])
+    return model

@@ -1,0 +1,160 @@
+"""A run killed with SIGKILL resumes from its last checkpoint as a run that saved and loaded there would."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_cair import CAIR
+from sb3_cair.common.checkpoints import AtomicCheckpointCallback, latest_checkpoint, load_latest_checkpoint
+from tests.conftest import SMALL, taught_pendulum
+
+ROOT = Path(__file__).resolve().parents[1]
+SETTINGS = dict(learning_starts=50, batch_size=32, teach_ent_coef="auto", policy_kwargs=SMALL, seed=0)
+
+CHILD = textwrap.dedent(
+    """
+    import sys
+    import torch as th
+    sys.path.insert(0, sys.argv[2])
+    from sb3_cair import CAIR
+    from sb3_cair.common.checkpoints import AtomicCheckpointCallback
+    from tests.conftest import SMALL, taught_pendulum
+
+    th.set_num_threads(1)
+    model = CAIR("MlpPolicy", taught_pendulum(), learning_starts=50, batch_size=32, teach_ent_coef="auto",
+                 policy_kwargs=SMALL, seed=0)
+    model.learn(100_000, callback=AtomicCheckpointCallback(100, sys.argv[1], keep_last=None))  # killed long before
+    """
+)
+
+
+def _state(model: CAIR) -> dict[str, th.Tensor]:
+    """Every tensor that decides what the model does next: networks, optimizers, entropy coefficients."""
+    params, variables = model.get_parameters(), model._get_torch_save_params()[1]
+    flat = {f"{part}.{name}": value for part, tensors in params.items() for name, value in _flatten(tensors)}
+    for name in variables:
+        flat[name] = model.__getattribute__(name)
+    return flat
+
+
+def _flatten(tree, prefix=""):
+    if isinstance(tree, th.Tensor):
+        yield prefix, tree
+    elif isinstance(tree, dict):
+        for key, value in tree.items():
+            yield from _flatten(value, f"{prefix}.{key}" if prefix else str(key))
+    elif isinstance(tree, (list, tuple)):
+        for i, value in enumerate(tree):
+            yield from _flatten(value, f"{prefix}.{i}")
+
+
+def _continue(model: CAIR, steps: int = 120) -> CAIR:
+    model.set_random_seed(7)
+    return model.learn(steps, reset_num_timesteps=False)
+
+
+@pytest.mark.expensive
+def test_killed_run_resumes_as_a_saved_and_loaded_one(tmp_path):
+    folder = tmp_path / "checkpoints"
+    child = subprocess.Popen(
+        [sys.executable, "-c", CHILD, str(folder), str(ROOT)],
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    try:
+        deadline = time.time() + 240
+        while time.time() < deadline:
+            checkpoint = latest_checkpoint(folder)
+            if checkpoint is not None and checkpoint["num_timesteps"] >= 300:
+                break
+            assert child.poll() is None, child.stdout.read().decode()[-3000:]  # type: ignore[union-attr]
+            time.sleep(0.05)
+        else:
+            raise AssertionError("no checkpoint at 300 steps within 4 minutes")
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+    assert child.returncode == -signal.SIGKILL
+
+    checkpoint = latest_checkpoint(folder)  # whatever the kill interrupted, the manifest names a whole checkpoint
+    assert checkpoint is not None and checkpoint["num_timesteps"] % 100 == 0
+    k = checkpoint["num_timesteps"]
+    resumed = load_latest_checkpoint(folder, env=taught_pendulum())
+    assert resumed.num_timesteps == k
+
+    # The same run, uninterrupted to step k, saved and loaded there.
+    reference = CAIR("MlpPolicy", taught_pendulum(), **SETTINGS)
+    reference.learn(k)
+    reference.save(tmp_path / "ref")
+    reference.save_replay_buffer(tmp_path / "ref_buffers.pkl")
+    reloaded = CAIR.load(tmp_path / "ref", env=taught_pendulum())
+    reloaded.load_replay_buffer(tmp_path / "ref_buffers.pkl")
+
+    # Everything stored up to the checkpoint came back: both buffers, the recent transitions, the counters.
+    for name in ("replay_buffer", "teach_buffer"):
+        a, b = getattr(resumed, name), getattr(reloaded, name)
+        assert a.size() == b.size() > 0
+        for field in ("observations", "actions", "rewards", "dones"):
+            np.testing.assert_array_equal(getattr(a, field)[: a.size()], getattr(b, field)[: b.size()])
+    assert [len(r) for r in resumed._recent] == [len(r) for r in reloaded._recent]
+    for counter in ("num_timesteps", "_n_updates", "_teach_n_updates", "_teach_added", "_episode_num"):
+        assert getattr(resumed, counter) == getattr(reloaded, counter), counter
+    before = _state(resumed)
+    for name, value in _state(reloaded).items():
+        assert th.equal(before[name], value), name
+
+    # Continued with the same seed, the two stay identical, bit for bit.
+    _continue(resumed)
+    _continue(reloaded)
+    after = _state(resumed)
+    for name, value in _state(reloaded).items():
+        assert th.equal(after[name], value), name
+    assert resumed.teach_buffer.size() == reloaded.teach_buffer.size()
+
+
+def test_checkpoint_files_and_manifest(tmp_path):
+    model = CAIR("MlpPolicy", taught_pendulum(), **SETTINGS)
+    callback = AtomicCheckpointCallback(40, tmp_path, keep_last=2)
+    model.learn(200, callback=callback)
+    manifest = json.loads((tmp_path / "cair_latest.json").read_text())
+    assert manifest["num_timesteps"] == 160  # between collection rounds: 40, 80, ..., 160 (200 is the end)
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == sorted(
+        ["cair_latest.json", "cair_120_steps.zip", "cair_160_steps.zip"]
+        + ["cair_replay_buffer_120_steps.pkl", "cair_replay_buffer_160_steps.pkl"]
+    ), names  # no temporary file left, older checkpoints deleted
+    loaded = load_latest_checkpoint(tmp_path, env=taught_pendulum())
+    assert loaded.num_timesteps == 160 and loaded.replay_buffer.size() == 160
+    # A resumed model's next checkpoint is the next multiple of save_freq.
+    loaded.learn(100, callback=AtomicCheckpointCallback(40, tmp_path, keep_last=None), reset_num_timesteps=False)
+    assert json.loads((tmp_path / "cair_latest.json").read_text())["num_timesteps"] == 240
+
+
+def test_bad_checkpoint_folders_say_what_is_wrong(tmp_path):
+    assert latest_checkpoint(tmp_path) is None and load_latest_checkpoint(tmp_path) is None
+    (tmp_path / "cair_latest.json").write_text("not json")
+    with pytest.raises(ValueError, match="not a checkpoint manifest"):
+        latest_checkpoint(tmp_path)
+    (tmp_path / "cair_latest.json").write_text(json.dumps({"num_timesteps": 5, "model": "gone.zip"}))
+    with pytest.raises(ValueError, match="not a checkpoint manifest"):
+        latest_checkpoint(tmp_path)
+    record = {"num_timesteps": 5, "model": "gone.zip", "replay_buffer": None, "vecnormalize": None}
+    (tmp_path / "cair_latest.json").write_text(json.dumps(record))
+    with pytest.raises(ValueError, match="not there"):
+        latest_checkpoint(tmp_path)
+    with pytest.raises(ValueError, match="save_freq"):
+        AtomicCheckpointCallback(0, tmp_path)
+    with pytest.raises(ValueError, match="keep_last"):
+        AtomicCheckpointCallback(10, tmp_path, keep_last=0)
