@@ -245,3 +245,21 @@ def test_exported_blend_acts_as_predict():
         env_only = model.policy.unscale_action(model.actor(th.as_tensor(obs), deterministic=True).numpy())
     np.testing.assert_allclose(exported, model.predict(obs, deterministic=True)[0], atol=1e-6)
     assert not np.allclose(env_only, exported)  # exporting model.actor would lose the teacher's part
+
+
+def test_files_of_the_wrong_kind_say_what_they_are(tmp_path):
+    env = taught_pendulum()
+    model = CAIR("MlpPolicy", env, policy_kwargs=SMALL)
+    model.save(tmp_path / "model")
+    model.save_replay_buffer(tmp_path / "buffers.pkl")
+    (tmp_path / "notes.txt").write_text("not a model")
+    with pytest.raises(ValueError, match=r"is a pickle, not a saved model.*load_replay_buffer"):
+        CAIR.load(tmp_path / "buffers.pkl", env=env)
+    with pytest.raises(ValueError, match="wasn't a zip-file"):
+        CAIR.load(tmp_path / "notes.txt", env=env)
+    before = model.replay_buffer
+    with pytest.raises(ValueError, match=r"zip archive.*CAIR\.load"):
+        model.load_replay_buffer(tmp_path / "model.zip")
+    with pytest.raises(ValueError, match="not a pickle"):
+        model.load_replay_buffer(tmp_path / "notes.txt")
+    assert model.replay_buffer is before  # nothing lost

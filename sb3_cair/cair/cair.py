@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import io
 import pathlib
+import pickle
 import warnings
 from collections import deque
 from collections.abc import Iterator
@@ -89,6 +90,17 @@ class _TransitionTap:
     def add(self, obs: Any, next_obs: Any, action: np.ndarray, reward: np.ndarray, done: np.ndarray, infos: list) -> None:
         self.buffer.add(obs, next_obs, action, reward, done, infos)
         self.added = (obs, next_obs, action, done, infos)
+
+
+def _starts_with(path: str | pathlib.Path | io.BufferedIOBase, magic: bytes) -> bool:
+    """Whether the file at ``path`` begins with ``magic`` (False for file objects and unreadable paths)."""
+    if not isinstance(path, (str, pathlib.Path)):
+        return False
+    try:
+        with open(path, "rb") as file:
+            return file.read(len(magic)) == magic
+    except OSError:
+        return False
 
 
 def _take(obs: np.ndarray | dict[str, np.ndarray], index: int) -> np.ndarray | dict[str, np.ndarray]:
@@ -622,15 +634,23 @@ class CAIR(SAC):
                     blend[name] = value
         checks = {"kappa": validate_kappa, "trust": validate_trust, "trust_filter": validate_trust_filter}
         blend = {name: checks[name](value) for name, value in blend.items()}  # before anything is loaded
-        model = super().load(
-            path,
-            env=env,
-            device=device,
-            custom_objects=custom_objects,
-            print_system_info=print_system_info,
-            force_reset=force_reset,
-            **kwargs,
-        )
+        try:
+            model = super().load(
+                path,
+                env=env,
+                device=device,
+                custom_objects=custom_objects,
+                print_system_info=print_system_info,
+                force_reset=force_reset,
+                **kwargs,
+            )
+        except ValueError as error:
+            if "wasn't a zip-file" in str(error) and _starts_with(path, pickle.PROTO):
+                raise ValueError(
+                    f"{path} is a pickle, not a saved model (a zip archive): replay buffers, written by "
+                    "save_replay_buffer, are loaded into a model with model.load_replay_buffer(path)."
+                ) from None
+            raise
         for name in _BLEND_SETTINGS:  # written by older versions, which let these keywords into the instance dict
             model.__dict__.pop(name, None)
         if "kappa" in blend:
@@ -690,7 +710,14 @@ class CAIR(SAC):
         :param path: the pickle file
         :param truncate_last_traj: as in SB3 (only for a ``HerReplayBuffer``)
         """
-        loaded = load_from_pkl(path, self.verbose)
+        try:
+            loaded = load_from_pkl(path, self.verbose)
+        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, TypeError) as error:
+            kind = "a zip archive (a saved model? load it with CAIR.load)" if _starts_with(path, b"PK") else "not a pickle"
+            raise ValueError(
+                f"{path} is {kind}: it could not be read as replay buffers ({type(error).__name__}: {error}). "
+                "Give a file written by CAIR.save_replay_buffer (or by SB3's save_replay_buffer)."
+            ) from None
         if isinstance(loaded, CAIRReplayBuffers):
             env_buffer, teach_buffer, recent = loaded.env, loaded.teach, loaded.recent
         elif isinstance(loaded, ReplayBuffer):
