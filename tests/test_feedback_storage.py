@@ -110,3 +110,53 @@ def test_feedback_key_is_configurable(key):
     model = CAIR("MlpPolicy", taught_pendulum(key=key), feedback_key=key, learning_starts=1000, policy_kwargs=SMALL)
     model.learn(30)
     assert model.teach_buffer.size() == 20
+
+
+def _in_order(buffer, field, size):
+    """A full circular buffer's rows, oldest first."""
+    values = getattr(buffer, field)[:, 0]
+    return np.concatenate([values[buffer.pos :], values[: buffer.pos]])[-size:]
+
+
+def test_buffers_wrap_around_and_keep_the_newest_transitions():
+    """Teach's buffer filled several times over and Env's with optimize_memory_usage: both hold exactly the
+    newest transitions, as an independent record of the whole run says."""
+    env = taught_pendulum(silent_every=3)
+    model = CAIR(
+        "MlpPolicy", env, buffer_size=120, teach_buffer_size=50, optimize_memory_usage=True,
+        replay_buffer_kwargs=dict(handle_timeout_termination=False), learning_starts=10_000, policy_kwargs=SMALL, seed=0,
+    )  # fmt: skip
+    record = []  # (obs, action, next_obs, feedback) of every step, kept outside CAIR
+    original_step = env.step
+
+    def step(action):
+        obs_before = env.unwrapped._get_obs().astype(np.float32)
+        next_obs, reward, terminated, truncated, info = original_step(action)
+        record.append((obs_before, np.asarray(action, dtype=np.float32), next_obs.astype(np.float32), info["feedback"]))
+        return next_obs, reward, terminated, truncated, info
+
+    env.step = step
+    model.learn(1_000)
+    assert len(record) == 1_000
+    spoken = [r for r in record if r[3] != 0]
+    assert len(spoken) > 3 * 50 and model.teach_buffer.full
+    teach = model.teach_buffer
+    np.testing.assert_array_equal(_in_order(teach, "observations", 50), np.stack([r[0] for r in spoken[-50:]]))
+    np.testing.assert_array_equal(_in_order(teach, "next_observations", 50), np.stack([r[2] for r in spoken[-50:]]))
+    np.testing.assert_array_equal(_in_order(teach, "rewards", 50), np.array([r[3] for r in spoken[-50:]], np.float32))
+    assert set(np.unique(teach.rewards)) == {-1.0, 1.0}
+    # Env's buffer with optimize_memory_usage keeps one observation per row; the next observation is the next row.
+    buffer = model.replay_buffer
+    assert buffer.optimize_memory_usage and buffer.full
+    kept = buffer.buffer_size - 1  # the row at pos holds the newest next observation, not a transition
+    rows = (buffer.pos + 1 + np.arange(kept)) % buffer.buffer_size  # oldest transition first
+    np.testing.assert_array_equal(buffer.observations[rows, 0], np.stack([r[0] for r in record[-kept:]]))
+    scaled = model.policy.scale_action(np.stack([r[1] for r in record[-kept:]]))  # SAC stores actions in [-1, 1]
+    np.testing.assert_allclose(buffer.actions[rows, 0], scaled, rtol=0, atol=1e-7)
+    np.testing.assert_array_equal(
+        buffer.observations[(rows + 1) % buffer.buffer_size, 0], np.stack([r[2] for r in record[-kept:]])
+    )
+    sample = buffer.sample(64)  # and what SAC samples from it are real transitions
+    pairs = {(r[0].tobytes(), r[2].tobytes()) for r in record}
+    for o, no in zip(sample.observations.numpy(), sample.next_observations.numpy(), strict=True):
+        assert (o.tobytes(), no.tobytes()) in pairs
