@@ -151,3 +151,13 @@ def test_diagnosis_acts_on_normalized_observations_when_given_a_normalizer():
     actor = deterministic_actor(model, "teach", normalize=lambda o: calls.append(o) or o)
     actor(env.observation_space.sample())
     assert len(calls) == 1  # ... and an actor built with a normalizer applies it once per call
+
+
+def test_memory_benchmark_reports_growth_after_the_buffers_fill(tmp_path):
+    out = tmp_path / "memory.json"
+    run(["benchmarks/memory.py", "--steps", "900", "--every", "100", "--buffer-size", "300", "--teach-buffer-size",
+         "100", "--out", str(out)])  # fmt: skip
+    result = json.loads(out.read_text())
+    assert result["both_full_at_step"] is not None and result["both_full_at_step"] <= 600
+    assert len(result["samples"]) == 9 and all(s["rss"] > 0 for s in result["samples"])
+    assert result["rss_at_end_mib"] > 0 and "growth_after_full_mib" in result
