@@ -217,3 +217,29 @@ def test_several_envs_ending_at_different_steps_store_what_was_said(lengths, del
     )
     assert stored == expected
     assert set(np.unique(model.teach_buffer.rewards[:n, 0])) <= {-1.0, 1.0}
+
+
+@settings(max_examples=60, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    bad=st.sampled_from([np.nan, np.inf, -np.inf]),
+    where=st.sampled_from(["observation", "reward", "terminal observation"]),
+    index=st.integers(0, 2),
+)
+def test_nan_or_inf_in_a_step_is_refused_before_storing(storing_model, bad, where, index):
+    model = storing_model
+    action, obs, reward, done, _ = _step_infos(model, {})
+    info = {"feedback": 1}
+    if where == "observation":
+        obs[0, index] = bad
+    elif where == "reward":
+        reward[0] = bad
+    else:
+        done[0] = True
+        terminal = model.observation_space.sample()
+        terminal[index] = bad
+        info["terminal_observation"] = terminal
+    model._last_original_obs = model._last_obs = model.observation_space.sample()[None]
+    before = (model.replay_buffer.pos, model.teach_buffer.size(), len(model._recent[0]))
+    with pytest.raises(ValueError, match=r"NaN or inf.*VecCheckNan"):
+        model._store_transition(model.replay_buffer, action, obs, reward, done, [info])
+    assert (model.replay_buffer.pos, model.teach_buffer.size(), len(model._recent[0])) == before

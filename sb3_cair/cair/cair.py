@@ -103,6 +103,23 @@ def _starts_with(path: str | pathlib.Path | io.BufferedIOBase, magic: bytes) -> 
         return False
 
 
+def _check_finite(new_obs: np.ndarray | dict[str, np.ndarray], reward: np.ndarray, infos: list[dict[str, Any]]) -> None:
+    """Refuse a step whose observation (terminal ones included) or reward holds NaN or inf, before it is stored:
+    one such value in a replay buffer spoils every batch that samples it."""
+    parts = [("observation", new_obs), ("reward", reward)]
+    parts += [("terminal observation", info["terminal_observation"]) for info in infos if "terminal_observation" in info]
+    for name, value in parts:
+        arrays = value.values() if isinstance(value, dict) else [value]
+        for array in arrays:
+            array = np.asarray(array)
+            if array.dtype.kind in "fc" and not np.all(np.isfinite(array)):
+                raise ValueError(
+                    f"The environment returned a {name} with NaN or inf ({array.tolist() if array.size <= 8 else array}); "
+                    "CAIR stores nothing of this step. Find where it comes from with SB3's VecCheckNan wrapper "
+                    "(stable_baselines3.common.vec_env.VecCheckNan(venv, raise_exception=True))."
+                )
+
+
 def _take(obs: np.ndarray | dict[str, np.ndarray], index: int) -> np.ndarray | dict[str, np.ndarray]:
     """Row ``index`` of a batched observation (kept 2-D: shape (1, ...)), copied."""
     if isinstance(obs, dict):
@@ -461,6 +478,7 @@ class CAIR(SAC):
         infos: list[dict[str, Any]],
     ) -> None:
         feedback = self._read_feedback(infos)
+        _check_finite(new_obs, reward, infos)
         tap = _TransitionTap(replay_buffer)
         # SAC's own storing (unnormalized observations, terminal observations) writes the Env buffer.
         super()._store_transition(tap, buffer_action, new_obs, reward, dones, infos)  # type: ignore[arg-type]
