@@ -45,6 +45,7 @@ class Row:
     params: tuple[str, ...] = ()  # hyperparameter overrides (zoo -params key:value), for settings of the ablation
 
 
+# The CAIR rows run the shipped settings (hyperparams/cair.yml, chosen by the learner study, RESULTS.md section 7).
 ROWS = [
     Row("rpm", "cair-push", "cair", "RobotPushMulti-v0", "cair"),
     Row("rpm", "cair-pg", "cair", "RobotPushMulti-v0", "cair_pg"),
@@ -57,33 +58,29 @@ ROWS = [
     Row("bw", "td3", "td3", "BipedalWalker-v3", None),  # the zoo's tuned entry
 ]
 
+# The paper's setting, as shipped before the learner study (hyperparams/cair_paper.yml; P+G without the pull).
+PAPER_ROWS = [
+    Row("rpm", "cair-push-paper", "cair", "RobotPushMulti-v0", "cair_paper"),
+    Row("rpm", "cair-pg-paper", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.0",)),
+    Row("bw", "cair-seeable-paper", "cair", "BipedalWalker-v3", "cair_paper"),
+]
+
 NORMALIZE_OBS = "normalize:dict(norm_obs=True, norm_reward=False)"
 
-# Settings of the learner study (the issue "CAIR learns faster than SAC, TD3 and HER"): the shipped CAIR rows with
-# one option changed. Not in the quick profile's default rows; run them into its folder with --only, so that they
-# sit beside the quick profile's baselines (same seeds, steps, evaluations):
+# Settings of the learner study (the issue "CAIR learns faster than SAC, TD3 and HER"): the paper's setting with
+# one option changed (the ones the study chose are now the shipped rows above: cair-push and cair-pg were
+# cair-push-bc and cair-pg-bc, cair-seeable was cair-seeable-nosde). Not in the quick profile's default rows; run
+# them into its folder with --only, so that they sit beside its baselines (same seeds, steps, evaluations):
 #   python benchmarks/run.py quick --only bw/cair-seeable-qfilter bw/cair-seeable-bc
 ABLATION_ROWS = [
-    Row("bw", "cair-seeable-qfilter", "cair", "BipedalWalker-v3", "cair", ("trust_filter:'q'",)),
-    Row("bw", "cair-seeable-bc", "cair", "BipedalWalker-v3", "cair", ("teach_bc_coef:0.4",)),
-    # Without the zoo's SAC exploration (gSDE, log_std_init=-3, use_expln), as the reference code: Env's sigma,
-    # and so the trust and the spread of the actions Teach learns from, are SAC's own.
-    Row(
-        "bw",
-        "cair-seeable-nosde",
-        "cair",
-        "BipedalWalker-v3",
-        "cair",
-        ("use_sde:False", "policy_kwargs:dict(net_arch=[400, 300])"),
-    ),
-    Row("rpm", "cair-push-entauto", "cair", "RobotPushMulti-v0", "cair", ("teach_ent_coef:'auto'",)),
-    Row("rpm", "cair-push-bc", "cair", "RobotPushMulti-v0", "cair", ("teach_bc_coef:0.4",)),
-    Row("rpm", "cair-push-qfilter", "cair", "RobotPushMulti-v0", "cair", ("trust_filter:'q'",)),
-    Row("rpm", "cair-pg-entauto", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_ent_coef:'auto'",)),
-    Row("rpm", "cair-pg-bc", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.4",)),
-    # The diagnosis of cair-pg-bc (seed 0) found Teach's actor alone better than the blend (Env's actor has learned
-    # nothing at 20k steps and pulls the blend away): the same with full trust allowed.
-    Row("rpm", "cair-pg-bc-kappa1", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.4", "kappa:1.0")),
+    Row("bw", "cair-seeable-qfilter", "cair", "BipedalWalker-v3", "cair_paper", ("trust_filter:'q'",)),
+    Row("bw", "cair-seeable-bc", "cair", "BipedalWalker-v3", "cair_paper", ("teach_bc_coef:0.4",)),
+    Row("rpm", "cair-push-entauto", "cair", "RobotPushMulti-v0", "cair_paper", ("teach_ent_coef:'auto'",)),
+    Row("rpm", "cair-push-qfilter", "cair", "RobotPushMulti-v0", "cair_paper", ("trust_filter:'q'",)),
+    Row("rpm", "cair-pg-entauto", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.0", "teach_ent_coef:'auto'")),
+    # The diagnosis of cair-pg (then cair-pg-bc; seed 0) found Teach's actor alone better than the blend (Env's
+    # actor has learned nothing at 20k steps and pulls the blend away): the same with full trust allowed.
+    Row("rpm", "cair-pg-bc-kappa1", "cair", "RobotPushMulti-v0", "cair_pg", ("kappa:1.0",)),
     # Observations normalized (VecNormalize, rewards left alone), as the zoo's Fetch entries do: for every row alike.
     *[
         Row("rpm", f"{name}-norm", algo, env_id, conf, (NORMALIZE_OBS,))
@@ -98,10 +95,10 @@ ABLATION_ROWS = [
     ],
 ]
 
-
+# The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
 CONFIRM_ROWS = [
-    *["bw/cair-seeable-nosde", "bw/sac", "bw/td3"],
-    *["rpm/cair-pg-bc", "rpm/sac", "rpm/td3", "rpm/sac-her", "rpm/sac-her-6envs", "rpm/cair-push-bc"],
+    *["bw/cair-seeable", "bw/sac", "bw/td3"],
+    *["rpm/cair-pg", "rpm/sac", "rpm/td3", "rpm/sac-her", "rpm/sac-her-6envs", "rpm/cair-push"],
 ]
 
 
@@ -123,7 +120,7 @@ PROFILES: dict[str, dict] = {
     # The whole matrix at 3 seeds in about two hours on a 2-core machine.
     "quick": {
         "seeds": [0, 1, 2],
-        "rows": [f"{r.task}/{r.name}" for r in ROWS],
+        "rows": [f"{r.task}/{r.name}" for r in ROWS + PAPER_ROWS],
         "budgets": {"rpm": Budget(20_000, 2_000, 10), "bw": Budget(30_000, 3_000, 5)},
         "params": [],
     },
@@ -188,7 +185,7 @@ class Cell:
 
 def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[int] | None) -> list[Cell]:
     spec = PROFILES[profile]
-    rows = {f"{r.task}/{r.name}": r for r in ROWS + ABLATION_ROWS}
+    rows = {f"{r.task}/{r.name}": r for r in ROWS + PAPER_ROWS + ABLATION_ROWS}
     selected = only or spec["rows"]
     unknown = [name for name in selected if name not in rows]
     if unknown:

@@ -190,10 +190,15 @@ def _prepare_argv(argv: list[str], check_wrappers: bool) -> list[str]:
 def train(argv: list[str] | None = None) -> None:
     """The zoo's ``train`` with CAIR registered (reads ``argv``, default ``sys.argv[1:]``)."""
     register_cair()
-    from rl_zoo3.train import train as zoo_train
+    import rl_zoo3.train as zoo_train_module
 
+    from sb3_cair._zoo_checkpoints import CheckpointingExperimentManager
+
+    # --save-freq takes kill-safe checkpoints (with the replay buffers under --save-replay-buffer), and
+    # --trained-agent <one of them> resumes the run (see sb3_cair._zoo_checkpoints).
+    zoo_train_module.ExperimentManager = CheckpointingExperimentManager  # type: ignore[misc]
     sys.argv = [sys.argv[0], *_prepare_argv(sys.argv[1:] if argv is None else argv, check_wrappers=True)]
-    zoo_train()
+    zoo_train_module.train()
 
 
 class _CAIRToEnjoy(CAIR):

@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import optuna
 import pytest
 import yaml
@@ -190,3 +191,44 @@ def test_cair_without_teacher_gets_cairs_own_error(tmp_path):
         check=False,
     )
     assert result.returncode != 0 and "sb3_cair.teachers" in result.stderr and "ValueError" in result.stderr
+
+
+@pytest.mark.expensive
+def test_zoo_run_killed_and_resumed_from_its_checkpoint(tmp_path):
+    """--save-freq with --save-replay-buffer, SIGKILL, then --trained-agent <checkpoint>: the resumed run has the
+    transitions from before the kill, goes on counting steps from the checkpoint and stops at the same -n."""
+    import signal
+    import time
+
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    from sb3_cair import CAIR
+    from sb3_cair.common.checkpoints import latest_checkpoint
+
+    params = ["-params", "learning_starts:50", "batch_size:32", "policy_kwargs:dict(net_arch=[32, 32])"]
+    args = ["-m", "sb3_cair.train", "--algo", "cair", "--env", "Pendulum-v1", "-f", "logs", "--seed", "1",
+            "--eval-freq", "-1", "--save-freq", "100", "--save-replay-buffer", *params]  # fmt: skip
+    child = subprocess.Popen([sys.executable, *args, "-n", "100000"], cwd=tmp_path, env=ENV, stdout=subprocess.DEVNULL)
+    folder = tmp_path / "logs" / "cair" / "Pendulum-v1_1"
+    try:
+        deadline = time.time() + 240
+        while (latest_checkpoint(folder, "rl_model") or {}).get("num_timesteps", 0) < 300:
+            assert child.poll() is None and time.time() < deadline, "the run ended or took too long"
+            time.sleep(0.1)
+    finally:
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+    checkpoint = latest_checkpoint(folder, "rl_model")
+    k = checkpoint["num_timesteps"]
+    assert checkpoint["replay_buffer"] is not None
+    saved = load_from_pkl(checkpoint["replay_buffer"])  # both learners' buffers, as the checkpoint has them
+    assert saved.env.size() == k and saved.teach.size() > 0
+    result = run([*args, "-n", "600", "--trained-agent", str(checkpoint["model"])], tmp_path)
+    assert "Loading the checkpoint's replay buffer" in result.stdout
+    resumed = tmp_path / "logs" / "cair" / "Pendulum-v1_2"
+    model = CAIR.load(resumed / "Pendulum-v1.zip")
+    assert model.num_timesteps == 600  # the step count went on from k, and stopped at the same total
+    model.load_replay_buffer(resumed / "replay_buffer.pkl")
+    assert model.replay_buffer.size() == 600
+    np.testing.assert_array_equal(model.replay_buffer.observations[:k], saved.env.observations[:k])
+    assert model.teach_buffer.size() > saved.teach.size()

@@ -1,0 +1,103 @@
+"""
+rl-zoo3's ExperimentManager with checkpoints that survive a kill (used by ``sb3_cair.train``).
+
+The zoo's ``--save-freq`` saves the model alone (its ``--save-replay-buffer`` writes the buffer only at the end of
+a run), so a run killed midway loses its replay buffers and ``VecNormalize`` statistics, and ``--trained-agent``
+restarts the step count. Here ``--save-freq`` takes :class:`~sb3_cair.common.checkpoints.AtomicCheckpointCallback`
+checkpoints (model, ``VecNormalize`` statistics, and with ``--save-replay-buffer`` the replay buffers; each file
+written then renamed; ``rl_model_latest.json`` names the newest). Giving one of these checkpoints as
+``--trained-agent`` resumes the run: its buffers and statistics are loaded, the step count goes on from the
+checkpoint, and training stops at the same ``-n`` total as the run that was killed.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+from rl_zoo3.exp_manager import ExperimentManager
+from stable_baselines3.common.callbacks import CheckpointCallback
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+
+from sb3_cair.common.checkpoints import AtomicCheckpointCallback, latest_checkpoint
+
+PREFIX = "rl_model"  # the zoo's name for its checkpoints
+
+
+def checkpoint_of(trained_agent: str) -> dict[str, Any] | None:
+    """The checkpoint record of ``trained_agent`` if it is a checkpoint of :class:`AtomicCheckpointCallback`."""
+    path = Path(trained_agent)
+    match = re.fullmatch(rf"{PREFIX}_(\d+)_steps\.zip", path.name)
+    if not trained_agent or match is None or not (path.parent / f"{PREFIX}_latest.json").exists():
+        return None
+    steps = int(match.group(1))
+    parts = {
+        "model": path,
+        "replay_buffer": path.with_name(f"{PREFIX}_replay_buffer_{steps}_steps.pkl"),
+        "vecnormalize": path.with_name(f"{PREFIX}_vecnormalize_{steps}_steps.pkl"),
+    }
+    latest_checkpoint(path.parent, PREFIX)  # a malformed manifest says so
+    return {"num_timesteps": steps, **{k: (p if p.exists() else None) for k, p in parts.items()}}
+
+
+class CheckpointingExperimentManager(ExperimentManager):
+    """The zoo's ExperimentManager, with kill-safe checkpoints and resuming from them (see the module)."""
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.resume_from = checkpoint_of(self.trained_agent) if self.continue_training else None
+
+    def create_callbacks(self) -> None:
+        super().create_callbacks()
+        self.callbacks = [
+            AtomicCheckpointCallback(
+                callback.save_freq * self.n_envs,  # the zoo divided it by n_envs for SB3's per-call count
+                callback.save_path,
+                name_prefix=PREFIX,
+                save_replay_buffer=self.save_replay_buffer,
+                save_vecnormalize=True,
+                keep_last=None,  # as the zoo: every checkpoint stays
+                verbose=callback.verbose + 1,
+            )
+            if type(callback) is CheckpointCallback
+            else callback
+            for callback in self.callbacks
+        ]
+
+    def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
+        if self.resume_from is None or self.resume_from["vecnormalize"] is None:
+            return super()._maybe_normalize(env, eval_env)
+        print(f"Loading the checkpoint's VecNormalize stats ({self.resume_from['vecnormalize'].name})")
+        env = VecNormalize.load(str(self.resume_from["vecnormalize"]), env)
+        if eval_env:
+            env.training, env.norm_reward = False, False
+        return env
+
+    def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv) -> Any:
+        model: Any = super()._load_pretrained_agent(hyperparams, env)
+        if self.resume_from is not None:
+            if self.resume_from["replay_buffer"] is not None:
+                print(f"Loading the checkpoint's replay buffer ({self.resume_from['replay_buffer'].name})")
+                model.load_replay_buffer(str(self.resume_from["replay_buffer"]))
+            else:
+                print("The checkpoint has no replay buffer (train with --save-replay-buffer to keep it)")
+        return model
+
+    def learn(self, model: Any) -> None:
+        if self.resume_from is None:
+            return super().learn(model)
+        # Resuming: the step count goes on from the checkpoint, up to the run's -n total.
+        self.n_timesteps = max(self.n_timesteps - model.num_timesteps, 0)
+        base = type(model)
+
+        class Resuming(base):  # type: ignore[misc, valid-type]
+            def learn(self, total_timesteps: int, **kwargs: Any) -> Any:
+                return base.learn(self, total_timesteps, **{**kwargs, "reset_num_timesteps": False})
+
+        # (A class swap rather than an instance attribute: checkpoints taken during learn pickle the instance.)
+        model.__class__ = Resuming
+        try:
+            super().learn(model)
+        finally:
+            model.__class__ = base
