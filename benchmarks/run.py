@@ -95,6 +95,40 @@ ABLATION_ROWS = [
     ],
 ]
 
+
+# Imperfect teachers on BipedalWalker-v3 (the issue "Nothing lost, nothing broken"): the shipped CAIR entry with
+# the seeable teacher wrapped in NoisyFeedback (a share of the signals flipped) or SparseFeedback (feedback on a
+# share of the steps). The teacher's rule itself is unchanged.
+def _seeable_with(modifier: str, **kwargs: float) -> str:
+    wrapper = ["sb3_cair.teachers.SeeableTeacher", {f"sb3_cair.teachers.{modifier}": kwargs}]
+    return f"env_wrapper:{wrapper!r}"
+
+
+NOISE_ROWS = [
+    *[
+        Row(
+            "bw",
+            f"cair-seeable-flip{int(p * 100)}",
+            "cair",
+            "BipedalWalker-v3",
+            "cair",
+            (_seeable_with("NoisyFeedback", flip_prob=p),),
+        )
+        for p in (0.1, 0.2, 0.3)
+    ],
+    *[
+        Row(
+            "bw",
+            f"cair-seeable-sparse{int(p * 100)}",
+            "cair",
+            "BipedalWalker-v3",
+            "cair",
+            (_seeable_with("SparseFeedback", prob=p),),
+        )
+        for p in (0.3, 0.1)
+    ],
+]
+
 # The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
 CONFIRM_ROWS = [
     *["bw/cair-seeable", "bw/sac", "bw/td3"],
@@ -117,7 +151,8 @@ PROFILES: dict[str, dict] = {
         "budgets": {"rpm": Budget(400, 200, 2), "bw": Budget(400, 200, 1)},
         "params": ["learning_starts:100", "batch_size:64"],
     },
-    # The whole matrix at 3 seeds in about two hours on a 2-core machine.
+    # The whole matrix (the shipped CAIR rows, the paper's setting, the baselines) at 3 seeds: about three hours on
+    # a 2-core machine.
     "quick": {
         "seeds": [0, 1, 2],
         "rows": [f"{r.task}/{r.name}" for r in ROWS + PAPER_ROWS],
@@ -132,6 +167,15 @@ PROFILES: dict[str, dict] = {
         "rows": CONFIRM_ROWS,
         "budgets": {"rpm": Budget(20_000, 2_000, 10), "bw": Budget(30_000, 3_000, 5)},
         "params": [],
+    },
+    # CAIR with imperfect teachers against SAC (NOISE_ROWS), in the quick profile's folder: its cair-seeable
+    # (no noise) and sac cells of the same seeds are reused, not rerun.
+    "noise": {
+        "seeds": [0, 1, 2],
+        "rows": ["bw/cair-seeable", "bw/sac", *[f"{r.task}/{r.name}" for r in NOISE_ROWS]],
+        "budgets": {"bw": Budget(30_000, 3_000, 5)},
+        "params": [],
+        "folder": "quick",
     },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
@@ -185,7 +229,7 @@ class Cell:
 
 def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[int] | None) -> list[Cell]:
     spec = PROFILES[profile]
-    rows = {f"{r.task}/{r.name}": r for r in ROWS + PAPER_ROWS + ABLATION_ROWS}
+    rows = {f"{r.task}/{r.name}": r for r in ROWS + PAPER_ROWS + ABLATION_ROWS + NOISE_ROWS}
     selected = only or spec["rows"]
     unknown = [name for name in selected if name not in rows]
     if unknown:
@@ -194,7 +238,7 @@ def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[
     for seed in seeds if seeds is not None else spec["seeds"]:
         for name in selected:
             row = rows[name]
-            folder = results / profile / row.task / row.name / f"seed_{seed}"
+            folder = results / spec.get("folder", profile) / row.task / row.name / f"seed_{seed}"
             cells.append(Cell(row, seed, spec["budgets"][row.task], spec["params"], folder))
     return cells
 

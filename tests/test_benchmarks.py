@@ -161,3 +161,17 @@ def test_memory_benchmark_reports_growth_after_the_buffers_fill(tmp_path):
     assert result["both_full_at_step"] is not None and result["both_full_at_step"] <= 600
     assert len(result["samples"]) == 9 and all(s["rss"] > 0 for s in result["samples"])
     assert result["rss_at_end_mib"] > 0 and "growth_after_full_mib" in result
+
+
+def test_profiles_name_known_rows_and_noise_reuses_the_quick_folder(tmp_path):
+    out = run(["benchmarks/run.py", "noise", "--results", str(tmp_path), "--dry-run"])
+    lines = out.strip().splitlines()
+    assert len(lines) == 3 * 7  # 3 seeds x (the shipped row, SAC, five imperfect teachers)
+    assert sum("NoisyFeedback" in line for line in lines) == 9 and sum("SparseFeedback" in line for line in lines) == 6
+    for profile in ("smoke", "quick", "confirm", "paper"):
+        run(["benchmarks/run.py", profile, "--results", str(tmp_path), "--dry-run"])  # every row is known
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import run as runner
+
+    cells = runner.make_cells("noise", tmp_path, None, None)
+    assert {c.folder.parts[len(tmp_path.parts)] for c in cells} == {"quick"}
