@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
 import shutil
 import signal
 import subprocess
@@ -213,6 +214,10 @@ class Cell:
             cmd += ["-params", *params]
         return cmd
 
+    def portable_command(self) -> list[str]:
+        """The command as recorded: ``python`` for this machine's interpreter, every path relative to the cell."""
+        return ["python", *self.command()[1:]]
+
     def is_done(self) -> bool:
         marker = self.folder / "cell.json"
         return marker.exists() and json.loads(marker.read_text()).get("status") == "done"
@@ -249,7 +254,7 @@ def start(cell: Cell) -> subprocess.Popen:
     cell.folder.mkdir(parents=True)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     code = code_version()  # the code the cell is about to import
-    (cell.folder / "cell.json").write_text(json.dumps({"status": "running", "command": cell.command()}, indent=1))
+    (cell.folder / "cell.json").write_text(json.dumps({"status": "running", "command": cell.portable_command()}, indent=1))
     with open(cell.folder / "train.log", "w") as log:  # the child keeps its own handle
         process = subprocess.Popen(cell.command(), stdout=log, stderr=subprocess.STDOUT, env=env, cwd=cell.folder)
     process.started = time.time()  # type: ignore[attr-defined]
@@ -260,10 +265,17 @@ def start(cell: Cell) -> subprocess.Popen:
 def finish(cell: Cell, process: subprocess.Popen) -> bool:
     elapsed = time.time() - process.started  # type: ignore[attr-defined]
     ok = process.returncode == 0 and any(cell.folder.glob("logs/*/*/evaluations.npz"))
+    # Portable records: the zoo writes the interpreter's absolute path into command.txt; cells from several
+    # machines merge and read the same with the Python version instead (recorded below).
+    # The same for the shipped hyperparameter file's absolute path in the zoo's args.yml: relative to the project.
+    root = str(HERE.parent) + os.sep
+    for recorded in [*cell.folder.glob("logs/*/*/*/command.txt"), *cell.folder.glob("logs/*/*/*/args.yml")]:
+        recorded.write_text(recorded.read_text().replace(sys.executable, "python").replace(root, ""))
     record = {
         "status": "done" if ok else "failed",
         "returncode": process.returncode,
-        "command": cell.command(),
+        "command": cell.portable_command(),
+        "python": platform.python_version(),
         "wall_seconds": round(elapsed, 1),
         "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
         "row": cell.row.__dict__,

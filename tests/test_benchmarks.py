@@ -28,6 +28,13 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert len(cells) == 2 and all(json.loads(c.read_text())["status"] == "done" for c in cells)
     codes = {json.loads(c.read_text())["code"] for c in cells}  # the commit each cell ran
     assert len(codes) == 1 and codes.pop() not in ("", "?")
+    # Portable: no absolute path of this machine in what a cell records.
+    for cell in cells:
+        record = json.loads(cell.read_text())
+        assert record["command"][0] == "python" and record["python"].count(".") == 2
+        recorded = [cell] + list(cell.parent.glob("logs/*/*/*/*.yml")) + list(cell.parent.glob("logs/*/*/*/command.txt"))
+        for path in recorded:
+            assert str(ROOT) not in path.read_text() and sys.executable not in path.read_text(), path
     # A finished cell is never rerun; an unfinished one starts again from scratch.
     interrupted = cells[0]
     interrupted.write_text(json.dumps({"status": "running"}))
