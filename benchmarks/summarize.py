@@ -225,6 +225,43 @@ def table_bw(rows: dict[str, list[Run]]) -> list[str]:
     return lines
 
 
+def seed_scores(task: str, runs: list[Run]) -> np.ndarray:
+    """One score per seed, the one the tables headline: RPM success over all evaluations, BW return from half the
+    budget on."""
+    steps, matrix = _common(runs)
+    if task == "rpm":
+        return matrix.mean(axis=1)
+    late = int(np.argmin(np.abs(steps - steps[-1] * 0.5)))
+    return matrix[:, late:].mean(axis=1)
+
+
+def aggregate_lines(task: str, rows: dict[str, list[Run]], reps: int = 5000) -> list[str]:
+    """
+    The aggregate the RL community reads (rliable, Agarwal et al. 2021): the interquartile mean over seeds with a
+    95% stratified-bootstrap interval, and the probability that each CAIR row improves on each baseline
+    (P(X > Y) over pairs of runs, ties counting half), with its interval. With three seeds the IQM is close to the
+    mean, and the intervals are wide: they say how little three seeds pin down.
+    """
+    from rliable import library as rly
+    from rliable import metrics
+
+    scores = {name: seed_scores(task, runs)[:, None] for name, runs in sorted(rows.items())}  # (seeds, 1 task)
+    point, interval = rly.get_interval_estimates(scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps)
+    lines = ["| row | IQM over seeds [95% CI] |", "|---|---|"]
+    lines += [f"| {name} | {point[name][0]:.2f} [{interval[name][0][0]:.2f}, {interval[name][1][0]:.2f}] |" for name in scores]
+    cair = [name for name in scores if name.startswith("cair")]
+    baselines = [name for name in scores if not name.startswith("cair")]
+    if cair and baselines:
+        pairs = {f"{a},{b}": (scores[a], scores[b]) for a in cair for b in baselines}
+        p_point, p_interval = rly.get_interval_estimates(pairs, metrics.probability_of_improvement, reps=reps)
+        lines += ["", "| CAIR row | baseline | P(CAIR > baseline) [95% CI] |", "|---|---|---|"]
+        for key in pairs:
+            a, b = key.split(",")
+            low, high = np.ravel(p_interval[key])
+            lines.append(f"| {a} | {b} | {float(np.ravel(p_point[key])[0]):.2f} [{low:.2f}, {high:.2f}] |")
+    return lines
+
+
 def code_lines(runs: list[Run]) -> list[str]:
     """Which sb3-cair commits the cells ran, with when they finished."""
     by_code: dict[str, list[Run]] = {}
@@ -295,8 +332,10 @@ def main(argv: list[str] | None = None) -> int:
             continue
         table = table_rpm(rows) if task == "rpm" else table_bw(rows)
         report += with_reference_column(table, rows, "success" if task == "rpm" else "return")
+        metric = "success, mean of all evaluations" if task == "rpm" else "return, mean from half the budget"
+        report += ["", f"Aggregate over seeds (rliable; per seed: {metric}):", "", *aggregate_lines(task, rows)]
         report += [""] + [f"![{name}]({name})" for name in plot_task(task, rows, args.results)] + [""]
-        report += ["Commands (seed 0 shown; every seed the same but `--seed`):", "", "```"]
+        report += ["Commands (the first seed shown; every seed the same but `--seed`):", "", "```"]
         report += sorted({_show(min(rs, key=lambda r: r.seed).command) for rs in rows.values()})
         report += ["```", "", "Wall-clock per cell (s): " + ", ".join(
             f"{name} {np.mean([r.wall_total for r in rs]):.0f}" for name, rs in sorted(rows.items())), ""]  # fmt: skip

@@ -44,6 +44,7 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert json.loads(interrupted.read_text())["status"] == "done"
     report = run(["benchmarks/summarize.py", str(tmp_path / "smoke")])
     assert "steps to 50% success" in report and "| cair-push | 1 |" in report and "| sac | 1 |" in report
+    assert "IQM over seeds" in report and "| cair-push | sac | " in report  # rliable's aggregate, P(CAIR > SAC)
     assert "torch" in report and "<cell>/logs" in report and "sb3-cair commit the cells ran" in report
     assert "success, mean of all evaluations" in report
     for png in ("rpm_steps.png", "rpm_wallclock.png"):
