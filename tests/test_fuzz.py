@@ -243,3 +243,45 @@ def test_nan_or_inf_in_a_step_is_refused_before_storing(storing_model, bad, wher
     with pytest.raises(ValueError, match=r"NaN or inf.*VecCheckNan"):
         model._store_transition(model.replay_buffer, action, obs, reward, done, [info])
     assert (model.replay_buffer.pos, model.teach_buffer.size(), len(model._recent[0])) == before
+
+
+def _teacher_stacks():
+    from sb3_cair.teachers import NoisyFeedback, OracleTeacher, PendulumTeacher, PushTeacher, SeeableTeacher
+
+    return {
+        "pendulum": lambda: ToggleFeedback(PendulumTeacher(gym.make("Pendulum-v1")), reaction_steps=1),
+        "walker": lambda: DelayedFeedback(NoisyFeedback(SeeableTeacher(gym.make("BipedalWalker-v3")), flip_prob=0.2), steps=2),
+        "push": lambda: PushTeacher(gym.make("RobotPushMulti-v0")),
+        "oracle": lambda: OracleTeacher(gym.make("RobotPushMulti-v0")),
+    }
+
+
+@pytest.fixture(scope="module")
+def teacher_envs():
+    envs = {name: make() for name, make in _teacher_stacks().items()}
+    for i, env in enumerate(envs.values()):
+        env.reset(seed=i)
+    return envs
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    name=st.sampled_from(sorted(_teacher_stacks())),
+    actions=st.lists(st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False), min_size=1, max_size=8),
+)
+def test_teachers_give_valid_feedback_for_out_of_bounds_actions(teacher_envs, name, actions):
+    """Actions outside the bounds (a user's own loop, a bug upstream) still get feedback in {-1, 0, +1}."""
+    env = teacher_envs[name]
+    for value in actions:
+        action = np.full(env.action_space.shape, value, dtype=np.float32)
+        _, _, terminated, truncated, info = env.step(action)
+        assert info["feedback"] in (-1, 0, 1)
+        offsets = info.get("feedback_steps_ago", 0)
+        assert all(0 <= int(o) <= 10 for o in np.atleast_1d(offsets))
+        if terminated or truncated:
+            env.reset()
+
+
+def test_a_non_finite_action_on_robot_push_multi_says_so(teacher_envs):
+    with pytest.raises(ValueError, match="non-finite action"):
+        teacher_envs["push"].step(np.array([np.nan, 0.0], dtype=np.float32))
