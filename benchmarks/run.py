@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import platform
 import shutil
 import signal
 import subprocess
@@ -45,6 +46,7 @@ class Row:
     params: tuple[str, ...] = ()  # hyperparameter overrides (zoo -params key:value), for settings of the ablation
 
 
+# The CAIR rows run the shipped settings (hyperparams/cair.yml, chosen by the learner study, RESULTS.md section 7).
 ROWS = [
     Row("rpm", "cair-push", "cair", "RobotPushMulti-v0", "cair"),
     Row("rpm", "cair-pg", "cair", "RobotPushMulti-v0", "cair_pg"),
@@ -57,33 +59,29 @@ ROWS = [
     Row("bw", "td3", "td3", "BipedalWalker-v3", None),  # the zoo's tuned entry
 ]
 
+# The paper's setting, as shipped before the learner study (hyperparams/cair_paper.yml; P+G without the pull).
+PAPER_ROWS = [
+    Row("rpm", "cair-push-paper", "cair", "RobotPushMulti-v0", "cair_paper"),
+    Row("rpm", "cair-pg-paper", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.0",)),
+    Row("bw", "cair-seeable-paper", "cair", "BipedalWalker-v3", "cair_paper"),
+]
+
 NORMALIZE_OBS = "normalize:dict(norm_obs=True, norm_reward=False)"
 
-# Settings of the learner study (the issue "CAIR learns faster than SAC, TD3 and HER"): the shipped CAIR rows with
-# one option changed. Not in the quick profile's default rows; run them into its folder with --only, so that they
-# sit beside the quick profile's baselines (same seeds, steps, evaluations):
+# Settings of the learner study (the issue "CAIR learns faster than SAC, TD3 and HER"): the paper's setting with
+# one option changed (the ones the study chose are now the shipped rows above: cair-push and cair-pg were
+# cair-push-bc and cair-pg-bc, cair-seeable was cair-seeable-nosde). Not in the quick profile's default rows; run
+# them into its folder with --only, so that they sit beside its baselines (same seeds, steps, evaluations):
 #   python benchmarks/run.py quick --only bw/cair-seeable-qfilter bw/cair-seeable-bc
 ABLATION_ROWS = [
-    Row("bw", "cair-seeable-qfilter", "cair", "BipedalWalker-v3", "cair", ("trust_filter:'q'",)),
-    Row("bw", "cair-seeable-bc", "cair", "BipedalWalker-v3", "cair", ("teach_bc_coef:0.4",)),
-    # Without the zoo's SAC exploration (gSDE, log_std_init=-3, use_expln), as the reference code: Env's sigma,
-    # and so the trust and the spread of the actions Teach learns from, are SAC's own.
-    Row(
-        "bw",
-        "cair-seeable-nosde",
-        "cair",
-        "BipedalWalker-v3",
-        "cair",
-        ("use_sde:False", "policy_kwargs:dict(net_arch=[400, 300])"),
-    ),
-    Row("rpm", "cair-push-entauto", "cair", "RobotPushMulti-v0", "cair", ("teach_ent_coef:'auto'",)),
-    Row("rpm", "cair-push-bc", "cair", "RobotPushMulti-v0", "cair", ("teach_bc_coef:0.4",)),
-    Row("rpm", "cair-push-qfilter", "cair", "RobotPushMulti-v0", "cair", ("trust_filter:'q'",)),
-    Row("rpm", "cair-pg-entauto", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_ent_coef:'auto'",)),
-    Row("rpm", "cair-pg-bc", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.4",)),
-    # The diagnosis of cair-pg-bc (seed 0) found Teach's actor alone better than the blend (Env's actor has learned
-    # nothing at 20k steps and pulls the blend away): the same with full trust allowed.
-    Row("rpm", "cair-pg-bc-kappa1", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.4", "kappa:1.0")),
+    Row("bw", "cair-seeable-qfilter", "cair", "BipedalWalker-v3", "cair_paper", ("trust_filter:'q'",)),
+    Row("bw", "cair-seeable-bc", "cair", "BipedalWalker-v3", "cair_paper", ("teach_bc_coef:0.4",)),
+    Row("rpm", "cair-push-entauto", "cair", "RobotPushMulti-v0", "cair_paper", ("teach_ent_coef:'auto'",)),
+    Row("rpm", "cair-push-qfilter", "cair", "RobotPushMulti-v0", "cair_paper", ("trust_filter:'q'",)),
+    Row("rpm", "cair-pg-entauto", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.0", "teach_ent_coef:'auto'")),
+    # The diagnosis of cair-pg (then cair-pg-bc; seed 0) found Teach's actor alone better than the blend (Env's
+    # actor has learned nothing at 20k steps and pulls the blend away): the same with full trust allowed.
+    Row("rpm", "cair-pg-bc-kappa1", "cair", "RobotPushMulti-v0", "cair_pg", ("kappa:1.0",)),
     # Observations normalized (VecNormalize, rewards left alone), as the zoo's Fetch entries do: for every row alike.
     *[
         Row("rpm", f"{name}-norm", algo, env_id, conf, (NORMALIZE_OBS,))
@@ -96,6 +94,46 @@ ABLATION_ROWS = [
             ("sac-her-6envs", "sac", "RobotPushMultiGoal-v0", "sac_her6"),
         ]
     ],
+]
+
+
+# Imperfect teachers on BipedalWalker-v3 (the issue "Nothing lost, nothing broken"): the shipped CAIR entry with
+# the seeable teacher wrapped in NoisyFeedback (a share of the signals flipped) or SparseFeedback (feedback on a
+# share of the steps). The teacher's rule itself is unchanged.
+def _seeable_with(modifier: str, **kwargs: float) -> str:
+    wrapper = ["sb3_cair.teachers.SeeableTeacher", {f"sb3_cair.teachers.{modifier}": kwargs}]
+    return f"env_wrapper:{wrapper!r}"
+
+
+NOISE_ROWS = [
+    *[
+        Row(
+            "bw",
+            f"cair-seeable-flip{int(p * 100)}",
+            "cair",
+            "BipedalWalker-v3",
+            "cair",
+            (_seeable_with("NoisyFeedback", flip_prob=p),),
+        )
+        for p in (0.1, 0.2, 0.3)
+    ],
+    *[
+        Row(
+            "bw",
+            f"cair-seeable-sparse{int(p * 100)}",
+            "cair",
+            "BipedalWalker-v3",
+            "cair",
+            (_seeable_with("SparseFeedback", prob=p),),
+        )
+        for p in (0.3, 0.1)
+    ],
+]
+
+# The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
+CONFIRM_ROWS = [
+    *["bw/cair-seeable", "bw/sac", "bw/td3"],
+    *["rpm/cair-pg", "rpm/sac", "rpm/td3", "rpm/sac-her", "rpm/sac-her-6envs", "rpm/cair-push"],
 ]
 
 
@@ -114,10 +152,11 @@ PROFILES: dict[str, dict] = {
         "budgets": {"rpm": Budget(400, 200, 2), "bw": Budget(400, 200, 1)},
         "params": ["learning_starts:100", "batch_size:64"],
     },
-    # The whole matrix at 3 seeds in about two hours on a 2-core machine.
+    # The whole matrix (the shipped CAIR rows, the paper's setting, the baselines) at 3 seeds: about three hours on
+    # a 2-core machine.
     "quick": {
         "seeds": [0, 1, 2],
-        "rows": [f"{r.task}/{r.name}" for r in ROWS],
+        "rows": [f"{r.task}/{r.name}" for r in ROWS + PAPER_ROWS],
         "budgets": {"rpm": Budget(20_000, 2_000, 10), "bw": Budget(30_000, 3_000, 5)},
         "params": [],
     },
@@ -126,12 +165,18 @@ PROFILES: dict[str, dict] = {
     # time, so that per-wall-clock comparisons hold. The CAIR rows are the ablation rows the study chose.
     "confirm": {
         "seeds": [3, 4, 5],
-        "rows": [
-            "bw/cair-seeable-nosde", "bw/sac", "bw/td3",
-            "rpm/cair-pg-bc", "rpm/sac", "rpm/td3", "rpm/sac-her", "rpm/sac-her-6envs", "rpm/cair-push-bc",
-        ],  # fmt: skip
+        "rows": CONFIRM_ROWS,
         "budgets": {"rpm": Budget(20_000, 2_000, 10), "bw": Budget(30_000, 3_000, 5)},
         "params": [],
+    },
+    # CAIR with imperfect teachers against SAC (NOISE_ROWS), in the quick profile's folder: its cair-seeable
+    # (no noise) and sac cells of the same seeds are reused, not rerun.
+    "noise": {
+        "seeds": [0, 1, 2],
+        "rows": ["bw/cair-seeable", "bw/sac", *[f"{r.task}/{r.name}" for r in NOISE_ROWS]],
+        "budgets": {"bw": Budget(30_000, 3_000, 5)},
+        "params": [],
+        "folder": "quick",
     },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
@@ -169,6 +214,10 @@ class Cell:
             cmd += ["-params", *params]
         return cmd
 
+    def portable_command(self) -> list[str]:
+        """The command as recorded: ``python`` for this machine's interpreter, every path relative to the cell."""
+        return ["python", *self.command()[1:]]
+
     def is_done(self) -> bool:
         marker = self.folder / "cell.json"
         return marker.exists() and json.loads(marker.read_text()).get("status") == "done"
@@ -185,7 +234,7 @@ class Cell:
 
 def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[int] | None) -> list[Cell]:
     spec = PROFILES[profile]
-    rows = {f"{r.task}/{r.name}": r for r in ROWS + ABLATION_ROWS}
+    rows = {f"{r.task}/{r.name}": r for r in ROWS + PAPER_ROWS + ABLATION_ROWS + NOISE_ROWS}
     selected = only or spec["rows"]
     unknown = [name for name in selected if name not in rows]
     if unknown:
@@ -194,7 +243,7 @@ def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[
     for seed in seeds if seeds is not None else spec["seeds"]:
         for name in selected:
             row = rows[name]
-            folder = results / profile / row.task / row.name / f"seed_{seed}"
+            folder = results / spec.get("folder", profile) / row.task / row.name / f"seed_{seed}"
             cells.append(Cell(row, seed, spec["budgets"][row.task], spec["params"], folder))
     return cells
 
@@ -205,7 +254,7 @@ def start(cell: Cell) -> subprocess.Popen:
     cell.folder.mkdir(parents=True)
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
     code = code_version()  # the code the cell is about to import
-    (cell.folder / "cell.json").write_text(json.dumps({"status": "running", "command": cell.command()}, indent=1))
+    (cell.folder / "cell.json").write_text(json.dumps({"status": "running", "command": cell.portable_command()}, indent=1))
     with open(cell.folder / "train.log", "w") as log:  # the child keeps its own handle
         process = subprocess.Popen(cell.command(), stdout=log, stderr=subprocess.STDOUT, env=env, cwd=cell.folder)
     process.started = time.time()  # type: ignore[attr-defined]
@@ -216,10 +265,17 @@ def start(cell: Cell) -> subprocess.Popen:
 def finish(cell: Cell, process: subprocess.Popen) -> bool:
     elapsed = time.time() - process.started  # type: ignore[attr-defined]
     ok = process.returncode == 0 and any(cell.folder.glob("logs/*/*/evaluations.npz"))
+    # Portable records: the zoo writes the interpreter's absolute path into command.txt; cells from several
+    # machines merge and read the same with the Python version instead (recorded below).
+    # The same for the shipped hyperparameter file's absolute path in the zoo's args.yml: relative to the project.
+    root = str(HERE.parent) + os.sep
+    for recorded in [*cell.folder.glob("logs/*/*/*/command.txt"), *cell.folder.glob("logs/*/*/*/args.yml")]:
+        recorded.write_text(recorded.read_text().replace(sys.executable, "python").replace(root, ""))
     record = {
         "status": "done" if ok else "failed",
         "returncode": process.returncode,
-        "command": cell.command(),
+        "command": cell.portable_command(),
+        "python": platform.python_version(),
         "wall_seconds": round(elapsed, 1),
         "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
         "row": cell.row.__dict__,

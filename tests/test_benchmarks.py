@@ -28,6 +28,13 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert len(cells) == 2 and all(json.loads(c.read_text())["status"] == "done" for c in cells)
     codes = {json.loads(c.read_text())["code"] for c in cells}  # the commit each cell ran
     assert len(codes) == 1 and codes.pop() not in ("", "?")
+    # Portable: no absolute path of this machine in what a cell records.
+    for cell in cells:
+        record = json.loads(cell.read_text())
+        assert record["command"][0] == "python" and record["python"].count(".") == 2
+        recorded = [cell] + list(cell.parent.glob("logs/*/*/*/*.yml")) + list(cell.parent.glob("logs/*/*/*/command.txt"))
+        for path in recorded:
+            assert str(ROOT) not in path.read_text() and sys.executable not in path.read_text(), path
     # A finished cell is never rerun; an unfinished one starts again from scratch.
     interrupted = cells[0]
     interrupted.write_text(json.dumps({"status": "running"}))
@@ -37,6 +44,7 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert json.loads(interrupted.read_text())["status"] == "done"
     report = run(["benchmarks/summarize.py", str(tmp_path / "smoke")])
     assert "steps to 50% success" in report and "| cair-push | 1 |" in report and "| sac | 1 |" in report
+    assert "IQM over seeds" in report and "| cair-push | sac | " in report  # rliable's aggregate, P(CAIR > SAC)
     assert "torch" in report and "<cell>/logs" in report and "sb3-cair commit the cells ran" in report
     assert "success, mean of all evaluations" in report
     for png in ("rpm_steps.png", "rpm_wallclock.png"):
@@ -151,3 +159,27 @@ def test_diagnosis_acts_on_normalized_observations_when_given_a_normalizer():
     actor = deterministic_actor(model, "teach", normalize=lambda o: calls.append(o) or o)
     actor(env.observation_space.sample())
     assert len(calls) == 1  # ... and an actor built with a normalizer applies it once per call
+
+
+def test_memory_benchmark_reports_growth_after_the_buffers_fill(tmp_path):
+    out = tmp_path / "memory.json"
+    run(["benchmarks/memory.py", "--steps", "900", "--every", "100", "--buffer-size", "300", "--teach-buffer-size",
+         "100", "--out", str(out)])  # fmt: skip
+    result = json.loads(out.read_text())
+    assert result["both_full_at_step"] is not None and result["both_full_at_step"] <= 600
+    assert len(result["samples"]) == 9 and all(s["rss"] > 0 for s in result["samples"])
+    assert result["rss_at_end_mib"] > 0 and "growth_after_full_mib" in result
+
+
+def test_profiles_name_known_rows_and_noise_reuses_the_quick_folder(tmp_path):
+    out = run(["benchmarks/run.py", "noise", "--results", str(tmp_path), "--dry-run"])
+    lines = out.strip().splitlines()
+    assert len(lines) == 3 * 7  # 3 seeds x (the shipped row, SAC, five imperfect teachers)
+    assert sum("NoisyFeedback" in line for line in lines) == 9 and sum("SparseFeedback" in line for line in lines) == 6
+    for profile in ("smoke", "quick", "confirm", "paper"):
+        run(["benchmarks/run.py", profile, "--results", str(tmp_path), "--dry-run"])  # every row is known
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import run as runner
+
+    cells = runner.make_cells("noise", tmp_path, None, None)
+    assert {c.folder.parts[len(tmp_path.parts)] for c in cells} == {"quick"}
