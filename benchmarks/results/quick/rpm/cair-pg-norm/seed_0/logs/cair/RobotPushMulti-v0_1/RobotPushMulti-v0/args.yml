@@ -2,7 +2,7 @@
 - - - algo
     - cair
   - - conf_file
-    - /work/main/sb3_cair/hyperparams/cair_pg.yml
+    - sb3_cair/hyperparams/cair_pg.yml
   - - device
     - auto
   - - env
