@@ -42,8 +42,13 @@ from sb3_cair.common.feedback import (
 
 SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
 
-#: The blend's settings, kept by the policy: ``CAIR.load`` applies them instead of SB3's attribute update.
-_BLEND_SETTINGS = ("kappa", "trust", "trust_filter")
+#: The blend's settings, kept by the policy: CAIR's argument name -> (the policy's attribute, its validator).
+#: ``CAIR.load`` applies them to the policy instead of SB3's attribute update; ``save`` writes the policy's values.
+_BLEND_SETTINGS = {
+    "kappa": ("kappa", validate_kappa),
+    "trust": ("trust_measure", validate_trust),
+    "trust_filter": ("trust_filter", validate_trust_filter),
+}
 
 # Attributes that SAC's update reads, paired with the Teach learner's counterparts. Exchanging them
 # lets the Teach learner be trained by SAC's own ``train`` (same losses, same code), on its own
@@ -265,15 +270,13 @@ class CAIR(SAC):
         if action_space is not None and not isinstance(action_space, spaces.Box):
             raise ValueError(f"CAIR needs a continuous (Box) action space, got {action_space}.")
         policy_kwargs = dict(policy_kwargs or {})
-        for name, value in (("kappa", kappa), ("trust", trust), ("trust_filter", trust_filter)):
+        for name, value in dict(kappa=kappa, trust=trust, trust_filter=trust_filter).items():
             if name in policy_kwargs and policy_kwargs[name] != value:
                 raise ValueError(
                     f"{name}={value!r} and policy_kwargs[{name!r}]={policy_kwargs[name]!r} disagree: give {name} once, "
                     f"as CAIR's own argument (CAIR(..., {name}={policy_kwargs[name]!r}))."
                 )
-        policy_kwargs["kappa"] = validate_kappa(kappa)
-        policy_kwargs["trust"] = validate_trust(trust)
-        policy_kwargs["trust_filter"] = validate_trust_filter(trust_filter)
+            policy_kwargs[name] = _BLEND_SETTINGS[name][1](value)
         try:
             teach_bc_coef = float(teach_bc_coef)
         except (TypeError, ValueError):
@@ -411,9 +414,7 @@ class CAIR(SAC):
     def _sync_blend_settings(self) -> None:
         """Copy the policy's blend settings (which users may set on ``model.policy``) into what is saved."""
         if hasattr(self, "policy"):
-            self.policy_kwargs.update(
-                kappa=self.policy.kappa, trust=self.policy.trust_measure, trust_filter=self.policy.trust_filter
-            )
+            self.policy_kwargs.update({name: getattr(self.policy, attr) for name, (attr, _) in _BLEND_SETTINGS.items()})
 
     def trust(self, observation: np.ndarray | dict[str, np.ndarray]) -> np.ndarray:
         """
@@ -650,8 +651,7 @@ class CAIR(SAC):
                     if name in blend and blend[name] != value:
                         raise ValueError(f"CAIR.load got two values for {name}: {blend[name]!r} and {value!r}.")
                     blend[name] = value
-        checks = {"kappa": validate_kappa, "trust": validate_trust, "trust_filter": validate_trust_filter}
-        blend = {name: checks[name](value) for name, value in blend.items()}  # before anything is loaded
+        blend = {name: _BLEND_SETTINGS[name][1](value) for name, value in blend.items()}  # before anything is loaded
         try:
             model = super().load(
                 path,
@@ -671,12 +671,8 @@ class CAIR(SAC):
             raise
         for name in _BLEND_SETTINGS:  # written by older versions, which let these keywords into the instance dict
             model.__dict__.pop(name, None)
-        if "kappa" in blend:
-            model.policy.kappa = blend["kappa"]
-        if "trust" in blend:
-            model.policy.trust_measure = blend["trust"]
-        if "trust_filter" in blend:
-            model.policy.trust_filter = blend["trust_filter"]
+        for name, value in blend.items():
+            setattr(model.policy, _BLEND_SETTINGS[name][0], value)
         model._sync_blend_settings()
         # Transitions seen before the save are unknown until load_replay_buffer brings them back: feedback
         # that a delayed teacher credits to them is dropped (with one warning) rather than refused.
