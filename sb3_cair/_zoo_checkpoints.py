@@ -20,7 +20,7 @@ from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_cair.common.checkpoints import AtomicCheckpointCallback, latest_checkpoint
+from sb3_cair.common.checkpoints import AtomicCheckpointCallback, checkpoint_paths, latest_checkpoint
 
 PREFIX = "rl_model"  # the zoo's name for its checkpoints
 
@@ -32,12 +32,8 @@ def checkpoint_of(trained_agent: str) -> dict[str, Any] | None:
     if not trained_agent or match is None or not (path.parent / f"{PREFIX}_latest.json").exists():
         return None
     steps = int(match.group(1))
-    parts = {
-        "model": path,
-        "replay_buffer": path.with_name(f"{PREFIX}_replay_buffer_{steps}_steps.pkl"),
-        "vecnormalize": path.with_name(f"{PREFIX}_vecnormalize_{steps}_steps.pkl"),
-    }
     latest_checkpoint(path.parent, PREFIX)  # a malformed manifest says so
+    parts = checkpoint_paths(path.parent, PREFIX, steps)
     return {"num_timesteps": steps, **{k: (p if p.exists() else None) for k, p in parts.items()}}
 
 

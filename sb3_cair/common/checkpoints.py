@@ -39,6 +39,17 @@ from stable_baselines3.common.type_aliases import GymEnv
 MANIFEST_SUFFIX = "_latest.json"
 
 
+def checkpoint_paths(save_path: str | os.PathLike, name_prefix: str, num_timesteps: int) -> dict[str, Path]:
+    """The files of one checkpoint (named as SB3's ``CheckpointCallback`` names them): model, replay buffer,
+    ``VecNormalize`` statistics."""
+    folder = Path(save_path)
+    return {
+        "model": folder / f"{name_prefix}_{num_timesteps}_steps.zip",
+        "replay_buffer": folder / f"{name_prefix}_replay_buffer_{num_timesteps}_steps.pkl",
+        "vecnormalize": folder / f"{name_prefix}_vecnormalize_{num_timesteps}_steps.pkl",
+    }
+
+
 def _replace_atomically(write: Any, final: Path) -> None:
     """Call ``write(temporary_path)``, then rename the temporary file to ``final`` (atomic on POSIX and Windows)."""
     temporary = final.with_name(f"{final.stem}.partial{final.suffix}")  # keeps the extension SB3's savers expect
@@ -96,22 +107,23 @@ class AtomicCheckpointCallback(CheckpointCallback):
     def save_checkpoint(self) -> Path:
         """Take a checkpoint now; return the manifest's path."""
         folder = Path(self.save_path)
-        files: dict[str, str | None] = {"model": None, "replay_buffer": None, "vecnormalize": None}
-        written: list[Path] = []
-        model_path = Path(self._checkpoint_path(extension="zip"))
-        _replace_atomically(self.model.save, model_path)
-        files["model"], written = model_path.name, [model_path]
-        if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None:
-            buffer_path = Path(self._checkpoint_path("replay_buffer_", extension="pkl"))
-            _replace_atomically(self.model.save_replay_buffer, buffer_path)  # type: ignore[attr-defined]
-            files["replay_buffer"] = buffer_path.name
-            written.append(buffer_path)
+        paths = checkpoint_paths(folder, self.name_prefix, self.model.num_timesteps)
         vec_normalize = self.model.get_vec_normalize_env()
-        if self.save_vecnormalize and vec_normalize is not None:
-            stats_path = Path(self._checkpoint_path("vecnormalize_", extension="pkl"))
-            _replace_atomically(vec_normalize.save, stats_path)
-            files["vecnormalize"] = stats_path.name
-            written.append(stats_path)
+        writers = {
+            "model": self.model.save,
+            "replay_buffer": self.model.save_replay_buffer  # type: ignore[attr-defined]
+            if self.save_replay_buffer and getattr(self.model, "replay_buffer", None) is not None
+            else None,
+            "vecnormalize": vec_normalize.save if self.save_vecnormalize and vec_normalize is not None else None,
+        }
+        files: dict[str, str | None] = {}
+        written: list[Path] = []
+        for part, write in writers.items():  # the model first
+            files[part] = None
+            if write is not None:
+                _replace_atomically(write, paths[part])
+                files[part] = paths[part].name
+                written.append(paths[part])
         manifest = folder / f"{self.name_prefix}{MANIFEST_SUFFIX}"
         record = {"num_timesteps": int(self.model.num_timesteps), **files}
         _replace_atomically(lambda path: Path(path).write_text(json.dumps(record, indent=1)), manifest)
