@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import sys
 
 import numpy as np
 from _common import code_version, write_result
@@ -75,7 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     model.learn(args.steps, callback=Sample())
     full = [s for s in samples if s["env_full"] and s["teach_full"]]
     result = dict(
-        command="python benchmarks/memory.py " + " ".join(argv if argv is not None else __import__("sys").argv[1:]),
+        command="python benchmarks/memory.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         code=code_version(),
         steps=args.steps,
         buffer_size=args.buffer_size,

@@ -106,29 +106,12 @@ def _seeable_with(modifier: str, **kwargs: float) -> str:
 
 
 NOISE_ROWS = [
-    *[
-        Row(
-            "bw",
-            f"cair-seeable-flip{int(p * 100)}",
-            "cair",
-            "BipedalWalker-v3",
-            "cair",
-            (_seeable_with("NoisyFeedback", flip_prob=p),),
-        )
-        for p in (0.1, 0.2, 0.3)
-    ],
-    *[
-        Row(
-            "bw",
-            f"cair-seeable-sparse{int(p * 100)}",
-            "cair",
-            "BipedalWalker-v3",
-            "cair",
-            (_seeable_with("SparseFeedback", prob=p),),
-        )
-        for p in (0.3, 0.1)
-    ],
-]
+    Row("bw", f"cair-seeable-{label}{int(p * 100)}", "cair", "BipedalWalker-v3", "cair",
+        (_seeable_with(modifier, **{arg: p}),))
+    for label, modifier, arg, shares in [("flip", "NoisyFeedback", "flip_prob", (0.1, 0.2, 0.3)),
+                                        ("sparse", "SparseFeedback", "prob", (0.3, 0.1))]
+    for p in shares
+]  # fmt: skip
 
 # The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
 CONFIRM_ROWS = [
