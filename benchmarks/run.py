@@ -11,6 +11,17 @@ is deleted and run again from scratch, so a profile can be completed over severa
 parallel, up to ``--jobs`` (default: the number of cores), each with one torch thread. Every algorithm of a
 task gets the same seeds, steps and evaluation schedule.
 
+On a Ray cluster (``pip install -e ".[cluster]"`` on every node), the same cells as Ray tasks, one CPU each:
+
+    python benchmarks/run.py quick --backend ray --address auto      # the cluster this machine belongs to
+    python benchmarks/run.py quick --backend ray --address ray://head:10001 --gpus-per-cell 0.25
+
+A cell's files come back to this machine's results folder (or, with ``--shared-results``, workers write them
+into a folder every node sees at the same path); resuming, progress and the report are as with the local backend.
+A cell lost with its worker or node is rerun (``--retries``); a killed driver leaves its cells unfinished, to be
+rerun when it is started again. Ray runs workers at niceness 15: a cell records its niceness in ``cell.json``
+(start the nodes with ``RAY_worker_niceness=0`` for cells at normal priority on machines shared with other work).
+
 Then: ``python benchmarks/summarize.py <results>/<profile>``.
 """
 
@@ -161,6 +172,15 @@ PROFILES: dict[str, dict] = {
         "params": [],
         "folder": "quick",
     },
+    # Long enough to test the headline (Robot Push Multi at 50% success in about 25 minutes) and "CAIR is overtaken
+    # later on BipedalWalker": 100,000 steps, the shipped CAIR rows and every baseline, 3 seeds. About 22 CPU-hours
+    # (scaled from quick's cells: RPM CAIR ~85 min a cell, SAC ~45, BW CAIR ~55), so 11 h on two cores.
+    "long": {
+        "seeds": [0, 1, 2],
+        "rows": [f"{r.task}/{r.name}" for r in ROWS],
+        "budgets": {"rpm": Budget(100_000, 5_000, 20), "bw": Budget(100_000, 5_000, 5)},
+        "params": [],
+    },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
         "seeds": list(range(10)),
@@ -205,14 +225,28 @@ class Cell:
         marker = self.folder / "cell.json"
         return marker.exists() and json.loads(marker.read_text()).get("status") == "done"
 
-    def steps_done(self) -> int:
-        """Env steps so far, from the training Monitor files (all envs of the run)."""
-        total = 0
-        for monitor in self.folder.glob("logs/*/*/*.monitor.csv"):
-            with open(monitor) as f:
-                lines = f.readlines()[2:]
-            total += sum(int(float(line.split(",")[1])) for line in lines if line.count(",") >= 2)
-        return total
+    def prepare(self, backend: str) -> None:
+        """An empty folder with a "running" marker (an unfinished earlier attempt is deleted: it starts clean)."""
+        if self.folder.exists():
+            shutil.rmtree(self.folder)
+        self.folder.mkdir(parents=True)
+        marker = {"status": "running", "backend": backend, "command": self.portable_command()}
+        (self.folder / "cell.json").write_text(json.dumps(marker, indent=1))
+
+    def record(self, outcome: dict) -> bool:
+        """Write the cell's ``cell.json`` from what running it gave (see ``execute``); True if it is done."""
+        ok = outcome["returncode"] == 0 and any(self.folder.glob("logs/*/*/evaluations.npz"))
+        record = {
+            "status": "done" if ok else "failed",
+            **outcome,
+            "command": self.portable_command(),
+            "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
+            "row": self.row.__dict__,
+            "seed": self.seed,
+            "budget": self.budget.__dict__,
+        }
+        (self.folder / "cell.json").write_text(json.dumps(record, indent=1))
+        return ok
 
 
 def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[int] | None) -> list[Cell]:
@@ -231,15 +265,76 @@ def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[
     return cells
 
 
-def start(cell: Cell) -> subprocess.Popen:
-    if cell.folder.exists():  # an unfinished earlier attempt: start clean
-        shutil.rmtree(cell.folder)
-    cell.folder.mkdir(parents=True)
+# What runs a cell, on this machine or on a Ray worker. Self-contained (standard library only, no globals of this
+# file): a Ray task carries these functions to workers that have sb3-cair installed but not this script.
+def steps_done(folder: Path) -> int:
+    """Env steps so far, from the training Monitor files (all envs of the run)."""
+    total = 0
+    for monitor in folder.glob("logs/*/*/*.monitor.csv"):
+        with open(monitor) as f:
+            lines = f.readlines()[2:]
+        total += sum(int(float(line.split(",")[1])) for line in lines if line.count(",") >= 2)
+    return total
+
+
+def make_portable(folder: Path, roots: list[str]) -> None:
+    """
+    Portable records: the zoo writes the interpreter's absolute path into command.txt and the shipped hyperparameter
+    file's absolute path into args.yml; cells from several machines merge and read the same with ``python`` for the
+    one (its version is in cell.json) and paths relative to the project (or the installed package's folder).
+    """
+    for recorded in [*folder.glob("logs/*/*/*/command.txt"), *folder.glob("logs/*/*/*/args.yml")]:
+        text = recorded.read_text().replace(sys.executable, "python")
+        for root in roots:
+            text = text.replace(root.rstrip(os.sep) + os.sep, "")
+        recorded.write_text(text)
+
+
+def installed_code_version() -> str:
+    """The sb3-cair this interpreter imports: its git commit (``+changes`` if ``sb3_cair/`` differs from it) when it
+    is a checkout, else the package version."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("sb3_cair")
+    if spec is None or spec.origin is None:
+        return "?"
+    package = Path(spec.origin).parent
+    git = ["git", "-C", str(package.parent)]
+    try:
+        commit = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False)
+        changed = subprocess.run([*git, "status", "--porcelain", "--", "sb3_cair"], capture_output=True, text=True,
+                                 check=False)  # fmt: skip
+    except OSError:
+        commit = None
+    if commit is not None and commit.returncode == 0 and commit.stdout.strip():
+        return commit.stdout.strip() + ("+changes" if changed.stdout.strip() else "")
+    return "sb3-cair " + (package / "version.txt").read_text().strip()
+
+
+def _die_with_parent() -> None:
+    """In the child, before it runs: ask Linux to kill it when its parent dies (a killed Ray worker leaves no orphan
+    training run behind)."""
+    try:
+        import ctypes
+        import signal as signal_module
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal_module.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def launch(args: list[str], folder: Path, kill_with_parent: bool = False) -> subprocess.Popen:
+    """Start ``python <args>`` (this interpreter) in ``folder``, one thread, output to ``folder/train.log``."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    with open(folder / "train.log", "w") as log:  # the child keeps its own handle
+        return subprocess.Popen([sys.executable, *args], stdout=log, stderr=subprocess.STDOUT, env=env, cwd=folder,
+                                preexec_fn=_die_with_parent if kill_with_parent else None)  # fmt: skip
+
+
+def start(cell: Cell) -> subprocess.Popen:
+    cell.prepare("local")
     code = code_version()  # the code the cell is about to import
-    (cell.folder / "cell.json").write_text(json.dumps({"status": "running", "command": cell.portable_command()}, indent=1))
-    with open(cell.folder / "train.log", "w") as log:  # the child keeps its own handle
-        process = subprocess.Popen(cell.command(), stdout=log, stderr=subprocess.STDOUT, env=env, cwd=cell.folder)
+    process = launch(cell.command()[1:], cell.folder)
     process.started = time.time()  # type: ignore[attr-defined]
     process.code = code  # type: ignore[attr-defined]
     return process
@@ -247,27 +342,16 @@ def start(cell: Cell) -> subprocess.Popen:
 
 def finish(cell: Cell, process: subprocess.Popen) -> bool:
     elapsed = time.time() - process.started  # type: ignore[attr-defined]
-    ok = process.returncode == 0 and any(cell.folder.glob("logs/*/*/evaluations.npz"))
-    # Portable records: the zoo writes the interpreter's absolute path into command.txt; cells from several
-    # machines merge and read the same with the Python version instead (recorded below).
-    # The same for the shipped hyperparameter file's absolute path in the zoo's args.yml: relative to the project.
-    root = str(HERE.parent) + os.sep
-    for recorded in [*cell.folder.glob("logs/*/*/*/command.txt"), *cell.folder.glob("logs/*/*/*/args.yml")]:
-        recorded.write_text(recorded.read_text().replace(sys.executable, "python").replace(root, ""))
-    record = {
-        "status": "done" if ok else "failed",
+    make_portable(cell.folder, [str(HERE.parent)])
+    outcome = {
+        "backend": "local",
         "returncode": process.returncode,
-        "command": cell.portable_command(),
         "python": platform.python_version(),
         "wall_seconds": round(elapsed, 1),
-        "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "row": cell.row.__dict__,
-        "seed": cell.seed,
-        "budget": cell.budget.__dict__,
         "code": process.code,  # type: ignore[attr-defined]
+        "niceness": os.nice(0),
     }
-    (cell.folder / "cell.json").write_text(json.dumps(record, indent=1))
-    return ok
+    return cell.record(outcome)
 
 
 def fmt_time(seconds: float) -> str:
@@ -275,11 +359,11 @@ def fmt_time(seconds: float) -> str:
     return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m" if seconds >= 3600 else f"{seconds // 60}m{seconds % 60:02d}s"
 
 
-def progress(running: dict[int, tuple[Cell, subprocess.Popen]], pending: list[Cell], done: int, total: int, t0: float) -> str:
-    lines = [f"[{fmt_time(time.time() - t0)}] cells done {done}/{total}, running {len(running)}, waiting {len(pending)}"]
+def progress(running: list[tuple[Cell, int, float]], waiting: int, queued_steps: int, done: int, total: int, t0: float) -> str:
+    """A progress report: cells done, each running cell's (cell, steps so far, seconds so far), and an ETA."""
+    lines = [f"[{fmt_time(time.time() - t0)}] cells done {done}/{total}, running {len(running)}, waiting {waiting}"]
     rates = []
-    for cell, process in running.values():
-        steps, elapsed = cell.steps_done(), time.time() - process.started  # type: ignore[attr-defined]
+    for cell, steps, elapsed in running:
         rate = steps / elapsed if elapsed > 0 else 0.0
         rates.append(rate)
         left = (cell.budget.steps - steps) / rate if rate > 0 else float("nan")
@@ -288,9 +372,9 @@ def progress(running: dict[int, tuple[Cell, subprocess.Popen]], pending: list[Ce
             f"    {cell.label:32s} {steps:>8,}/{cell.budget.steps:,} steps "
             f"({100 * steps / cell.budget.steps:3.0f}%), {fmt_time(elapsed)}, ~{eta} left"
         )
-    if rates and pending:
+    if rates and waiting and any(rates):
         mean_rate = max(sum(rates) / len(rates), 1e-9)
-        queued = sum(c.budget.steps for c in pending) / mean_rate / max(len(running), 1)
+        queued = queued_steps / mean_rate / max(len(running), 1)
         lines.append(f"    queue: ~{fmt_time(queued)} more at the current speed")
     return "\n".join(lines)
 
@@ -299,56 +383,345 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("profile", choices=sorted(PROFILES))
     parser.add_argument("--results", type=Path, default=DEFAULT_RESULTS)
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    parser.add_argument("--jobs", type=int, help="cells at a time (local: default the number of cores; ray: default "
+                        "as many as the cluster's free CPUs take)")  # fmt: skip
     parser.add_argument("--only", nargs="+", help="rows to run, e.g. rpm/cair-push bw/sac")
     parser.add_argument("--seeds", nargs="+", type=int)
     parser.add_argument("--progress-every", type=float, default=30.0, help="seconds between progress lines")
     parser.add_argument("--dry-run", action="store_true", help="print the cells' commands and exit")
+    parser.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
+        help="local: processes on this machine; ray: one Ray task per cell (pip install -e '.[cluster]')",
+    )
+    ray_group = parser.add_argument_group("ray backend")
+    ray_group.add_argument(
+        "--address",
+        help="the cluster: 'auto' (the one started on this machine with `ray start`), "
+        "'host:port', or 'ray://host:port' (Ray Client); default: start Ray on this machine",
+    )
+    ray_group.add_argument("--gpus-per-cell", type=float, default=0.0, help="GPUs (or a fraction) each cell reserves")
+    ray_group.add_argument(
+        "--shared-results",
+        action="store_true",
+        help="the results folder is at the same path on "
+        "every node (a shared filesystem): workers write cells there instead of sending them back",
+    )
+    ray_group.add_argument("--retries", type=int, default=2,
+                           help="times a cell lost with its worker or node is rerun (default 2)")  # fmt: skip
     args = parser.parse_args(argv)
+    if args.backend == "local" and (args.address or args.gpus_per_cell or args.shared_results):
+        parser.error("--address, --gpus-per-cell and --shared-results are options of --backend ray")
+    if args.jobs is not None and args.jobs < 1:
+        parser.error(f"--jobs must be at least 1, got {args.jobs}")
+    if args.gpus_per_cell < 0 or args.retries < 0:
+        parser.error("--gpus-per-cell and --retries cannot be negative")
 
-    cells = make_cells(args.profile, args.results, args.only, args.seeds)
+    cells = make_cells(args.profile, args.results.resolve(), args.only, args.seeds)
     if args.dry_run:
         for cell in cells:
             print(("[done] " if cell.is_done() else "") + " ".join(cell.command()))
         return 0
     pending = [c for c in cells if not c.is_done()]
-    done, failed = len(cells) - len(pending), []
-    print(f"profile {args.profile}: {len(cells)} cells, {done} already done, {len(pending)} to run, {args.jobs} at a time")
-    running: dict[int, tuple[Cell, subprocess.Popen]] = {}
-    t0 = last_report = time.time()
+    backend = LocalBackend(args) if args.backend == "local" else RayBackend(args)
+    print(f"profile {args.profile}: {len(cells)} cells, {len(cells) - len(pending)} already done, {len(pending)} to run, "
+          f"{backend.describe()}")  # fmt: skip
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     try:
-        _loop(args, cells, pending, running, failed, t0, last_report, done)
+        failed = run_profile(backend, cells, pending, args.progress_every)
     except KeyboardInterrupt:
-        for cell, process in running.values():
-            process.terminate()
-            process.wait()
-            print(f"stopped {cell.label} (it will be rerun from scratch next time)")
+        for label in backend.stop():
+            print(f"stopped {label} (it will be rerun from scratch next time)")
         return 130
+    finally:
+        backend.close()
     return 1 if failed else 0
 
 
-def _loop(args, cells, pending, running, failed, t0, last_report, done) -> None:
-    while pending or running:
-        while pending and len(running) < args.jobs:
+def run_profile(backend: Backend, cells: list[Cell], pending: list[Cell], progress_every: float) -> list[str]:
+    """Run the pending cells on a backend, reporting as they start and end; the labels of the failed ones."""
+    done, failed, total = len(cells) - len(pending), [], len(cells)
+    t0 = last_report = time.time()
+    pending = list(pending)
+    while pending or backend.running():
+        while pending and backend.has_room():
             cell = pending.pop(0)
-            process = start(cell)
-            running[process.pid] = (cell, process)
-            print(f"start  {cell.label}")
-        time.sleep(1.0)
-        for pid, (cell, process) in list(running.items()):
-            if process.poll() is not None:
-                del running[pid]
-                if finish(cell, process):
-                    done += 1
-                    print(f"done   {cell.label} in {fmt_time(time.time() - process.started)}")  # type: ignore[attr-defined]
-                else:
-                    failed.append(cell.label)
-                    print(f"FAILED {cell.label} (rc {process.returncode}); see {cell.folder / 'train.log'}")
-        if time.time() - last_report >= args.progress_every and running:
-            print(progress(running, pending, done, len(cells), t0), flush=True)
+            backend.submit(cell)
+            print(f"start  {cell.label}", flush=True)
+        for cell, ok, seconds in backend.collect(timeout=1.0):
+            if ok:
+                done += 1
+                print(f"done   {cell.label} in {fmt_time(seconds)}", flush=True)
+            else:
+                failed.append(cell.label)
+                print(f"FAILED {cell.label}; see {cell.folder / 'train.log'}", flush=True)
+        if time.time() - last_report >= progress_every and backend.running():
+            running = backend.progress()
+            queued = pending + backend.waiting()
+            print(progress(running, len(queued), sum(c.budget.steps for c in queued), done, total, t0), flush=True)
             last_report = time.time()
-    print(f"finished: {done}/{len(cells)} cells done" + (f", failed: {failed}" if failed else ""))
+    print(f"finished: {done}/{total} cells done" + (f", failed: {failed}" if failed else ""))
+    return failed
+
+
+class Backend:
+    """Where cells run. ``submit`` a cell, ``collect`` the finished ones (each written to its folder here)."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+
+    def describe(self) -> str:
+        raise NotImplementedError
+
+    def has_room(self) -> bool:
+        raise NotImplementedError
+
+    def submit(self, cell: Cell) -> None:
+        raise NotImplementedError
+
+    def collect(self, timeout: float) -> list[tuple[Cell, bool, float]]:
+        """The cells that finished: (cell, done?, seconds it ran)."""
+        raise NotImplementedError
+
+    def running(self) -> list[Cell]:
+        """Cells submitted and not yet collected."""
+        raise NotImplementedError
+
+    def waiting(self) -> list[Cell]:
+        """Submitted cells that have not started (queued by the backend)."""
+        return []
+
+    def progress(self) -> list[tuple[Cell, int, float]]:
+        raise NotImplementedError
+
+    def stop(self) -> list[str]:
+        """Stop every running cell (they stay unfinished, to be rerun); their labels."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+class LocalBackend(Backend):
+    """Processes on this machine, up to ``--jobs`` at a time (default: one per core)."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        super().__init__(args)
+        self.jobs = args.jobs or os.cpu_count() or 1
+        self.processes: dict[int, tuple[Cell, subprocess.Popen]] = {}
+
+    def describe(self) -> str:
+        return f"{self.jobs} at a time"
+
+    def has_room(self) -> bool:
+        return len(self.processes) < self.jobs
+
+    def submit(self, cell: Cell) -> None:
+        process = start(cell)
+        self.processes[process.pid] = (cell, process)
+
+    def collect(self, timeout: float) -> list[tuple[Cell, bool, float]]:
+        time.sleep(timeout)
+        finished = []
+        for pid, (cell, process) in list(self.processes.items()):
+            if process.poll() is not None:
+                del self.processes[pid]
+                finished.append((cell, finish(cell, process), time.time() - process.started))  # type: ignore[attr-defined]
+        return finished
+
+    def running(self) -> list[Cell]:
+        return [cell for cell, _ in self.processes.values()]
+
+    def progress(self) -> list[tuple[Cell, int, float]]:
+        return [(c, steps_done(c.folder), time.time() - p.started) for c, p in self.processes.values()]  # type: ignore[attr-defined]
+
+    def stop(self) -> list[str]:
+        for _, process in self.processes.values():
+            process.terminate()
+            process.wait()
+        return [cell.label for cell, _ in self.processes.values()]
+
+
+def execute(args: list[str], folder: Path, report=None) -> dict:
+    """
+    Run a cell's zoo command (``python <args>``) in ``folder`` to its end, as a Ray task does on its worker; the
+    outcome for cell.json. ``report(steps, seconds)`` is called every few seconds while it runs.
+    """
+    code = installed_code_version()  # the code the cell is about to import, on the machine that runs it
+    started = time.time()
+    process = launch(args, folder, kill_with_parent=True)
+    while process.poll() is None:
+        time.sleep(2.0)
+        if report is not None:
+            report(steps_done(folder), time.time() - started)
+    package = installed_package_folder()
+    make_portable(folder, [str(package.parent)] if package else [])
+    return {
+        "returncode": process.returncode,
+        "python": platform.python_version(),
+        "wall_seconds": round(time.time() - started, 1),
+        "code": code,
+        "node": platform.node(),
+        "niceness": os.nice(0),  # Ray runs its workers, and so the cells, at niceness 15 unless told otherwise
+    }
+
+
+def installed_package_folder() -> Path | None:
+    import importlib.util
+
+    spec = importlib.util.find_spec("sb3_cair")
+    return Path(spec.origin).parent if spec is not None and spec.origin else None
+
+
+def ray_cell(args: list[str], label: str, folder: str, shared: bool, board) -> tuple[dict, bytes | None]:
+    """
+    The Ray task of one cell. With a shared results folder it runs in the cell's ``folder`` there; otherwise in a
+    folder of its own on the worker (named after the cell, so that a rerun of a lost attempt on that node clears
+    what the lost one left), whose files it returns (a gzipped tar) for the driver to unpack into ``folder``.
+    """
+    import hashlib
+    import io
+    import tarfile
+    import tempfile
+
+    board.started.remote(label)
+
+    def report(steps: int, seconds: float) -> None:
+        board.update.remote(label, steps, seconds)
+
+    if shared:  # a rerun after a lost worker finds the lost attempt's files: start clean (keep the driver's marker)
+        here = Path(folder)
+        for leftover in here.iterdir():
+            if leftover.name != "cell.json":
+                shutil.rmtree(leftover) if leftover.is_dir() else leftover.unlink()
+        return execute(args, here, report), None
+    results = hashlib.sha1(folder.encode()).hexdigest()[:12]  # one profile's cells apart from another's
+    here = Path(tempfile.gettempdir()) / "sb3-cair-cells" / results / label
+    shutil.rmtree(here, ignore_errors=True)
+    here.mkdir(parents=True)
+    try:
+        outcome = execute(args, here, report)
+        buffer = io.BytesIO()
+        with tarfile.open(fileobj=buffer, mode="w:gz") as tar:
+            for path in sorted(here.iterdir()):
+                tar.add(path, arcname=path.name)
+        return outcome, buffer.getvalue()
+    finally:
+        shutil.rmtree(here, ignore_errors=True)
+
+
+class ProgressBoard:
+    """A Ray actor (no CPU) where running cells report their steps, for the driver's progress lines."""
+
+    def __init__(self) -> None:
+        self.cells: dict[str, tuple[int, float]] = {}
+
+    def started(self, label: str) -> None:
+        self.cells[label] = (0, 0.0)
+
+    def update(self, label: str, steps: int, seconds: float) -> None:
+        self.cells[label] = (steps, seconds)
+
+    def snapshot(self) -> dict[str, tuple[int, float]]:
+        return dict(self.cells)
+
+
+class RayBackend(Backend):
+    """
+    One Ray task per cell, reserving one CPU (and ``--gpus-per-cell``), running the same command as the local
+    backend on whichever node Ray picks. Every node needs sb3-cair installed (the same commit); this script itself
+    travels with the task. A cell lost with its worker or node is rerun by Ray (``--retries``).
+    """
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        super().__init__(args)
+        try:
+            import ray
+        except ImportError:
+            raise SystemExit("--backend ray needs Ray: pip install -e '.[cluster]' (on every node)") from None
+        import logging
+
+        self.ray = ray
+        if __name__ != "__main__":  # imported (not run as a script): workers cannot import this file, send it whole
+            ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
+        options: dict = {"logging_level": logging.WARNING, "log_to_driver": False}
+        if args.address is None:
+            options.update(num_cpus=args.jobs or os.cpu_count() or 1, include_dashboard=False)
+        ray.init(address=args.address, **options)
+        self.task = ray.remote(ray_cell).options(
+            num_cpus=1, num_gpus=args.gpus_per_cell, max_retries=args.retries, retry_exceptions=False
+        )
+        self.board = ray.remote(num_cpus=0)(ProgressBoard).remote()
+        self.refs: dict = {}  # object ref -> cell
+
+    def describe(self) -> str:
+        resources = self.ray.cluster_resources()
+        cluster = f"{int(resources.get('CPU', 0))} CPUs" + (f", {resources['GPU']:g} GPUs" if resources.get("GPU") else "")
+        where = self.args.address or "this machine (started here)"
+        limit = f"at most {self.args.jobs} at a time" if self.args.jobs else "as many at a time as the free CPUs take"
+        return f"on Ray at {where} ({cluster}), {limit}"
+
+    def has_room(self) -> bool:
+        return self.args.jobs is None or len(self.refs) < self.args.jobs
+
+    def submit(self, cell: Cell) -> None:
+        cell.prepare("ray")
+        ref = self.task.remote(cell.command()[1:], cell.label, str(cell.folder), self.args.shared_results, self.board)
+        self.refs[ref] = cell
+
+    def collect(self, timeout: float) -> list[tuple[Cell, bool, float]]:
+        if not self.refs:
+            time.sleep(timeout)
+            return []
+        ready, _ = self.ray.wait(list(self.refs), num_returns=len(self.refs), timeout=timeout)
+        finished = []
+        for ref in ready:
+            cell = self.refs.pop(ref)
+            try:
+                outcome, files = self.ray.get(ref)
+            except Exception as error:  # the task raised, or its worker was lost more often than --retries
+                (cell.folder / "train.log").write_text(f"the Ray task of this cell failed:\n{error}\n")
+                cell.record({"backend": "ray", "returncode": None, "error": f"{type(error).__name__}: {error}"})
+                finished.append((cell, False, 0.0))
+                continue
+            if files is not None:
+                self._unpack(files, cell.folder)
+            finished.append((cell, cell.record({"backend": "ray", **outcome}), outcome["wall_seconds"]))
+        return finished
+
+    @staticmethod
+    def _unpack(files: bytes, folder: Path) -> None:
+        import io
+        import tarfile
+
+        with tarfile.open(fileobj=io.BytesIO(files), mode="r:gz") as tar:
+            if hasattr(tarfile, "data_filter"):  # refuse links and paths outside the folder
+                tar.extractall(folder, filter="data")
+            else:  # pragma: no cover - Python before 3.10.12 / 3.11.4
+                tar.extractall(folder)  # files written by this profile's own task
+
+    def running(self) -> list[Cell]:
+        return list(self.refs.values())
+
+    def _snapshot(self) -> dict[str, tuple[int, float]]:
+        return self.ray.get(self.board.snapshot.remote())  # type: ignore[attr-defined,return-value]
+
+    def waiting(self) -> list[Cell]:
+        started = self._snapshot()
+        return [cell for cell in self.refs.values() if cell.label not in started]
+
+    def progress(self) -> list[tuple[Cell, int, float]]:
+        started = self._snapshot()
+        return [(cell, *started[cell.label]) for cell in self.refs.values() if cell.label in started]
+
+    def stop(self) -> list[str]:
+        for ref in self.refs:
+            self.ray.cancel(ref, force=True)
+        return [cell.label for cell in self.refs.values()]
+
+    def close(self) -> None:
+        self.ray.shutdown()
 
 
 if __name__ == "__main__":
