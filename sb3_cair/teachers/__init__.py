@@ -21,11 +21,12 @@ from sb3_cair.teachers.modifiers import (
     SparseFeedback,
     ToggleFeedback,
 )
-from sb3_cair.teachers.oracle import OracleTeacher
+from sb3_cair.teachers.oracle import DiscreteOracleTeacher, OracleTeacher
 
 __all__ = [
     "CallableTeacher",
     "DelayedFeedback",
+    "DiscreteOracleTeacher",
     "FeedbackBudget",
     "FeedbackModifier",
     "NoisyFeedback",

@@ -124,3 +124,50 @@ class OracleTeacher(Teacher):
     ) -> int:
         gap = np.abs(self.normalize(action) - self.normalize(self.oracle_action(obs)))
         return 1 if gap.max() <= self.tolerance else -1
+
+
+class DiscreteOracleTeacher(Teacher):
+    """
+    The perfect oracle of a discrete task: +1 when the learner's action is the one the oracle takes in the same
+    state, else -1 (DQN-TAMER's "perfect oracle"). On every step it is the paper's "TAMER Superhuman"; composed
+    with :class:`~sb3_cair.teachers.SparseFeedback` it speaks at a person's rate.
+
+    :param env: a discrete-action environment (e.g. ``RobotPushMultiDiscrete-v0``), outside its action wrapper
+    :param policy: an SB3 model with ``predict(obs, deterministic=True)`` or a callable ``obs -> action`` giving
+        the oracle's discrete action. ``None``: on ``RobotPushMultiDiscrete-v0``, the scripted expert restricted to
+        the env's action table (:class:`~sb3_cair.envs.discrete.DiscreteRobotPushMultiExpert`)
+    :param key: the ``info`` key to write
+    """
+
+    def __init__(self, env: gym.Env, policy: PolicyLike = None, key: str = FEEDBACK_KEY):
+        if not isinstance(env.action_space, gym.spaces.Discrete):
+            raise ValueError(
+                f"DiscreteOracleTeacher compares discrete actions: the env's action space {env.action_space} is not "
+                "Discrete (OracleTeacher is the continuous one)."
+            )
+        gym.utils.RecordConstructorArgs.__init__(self, policy=policy, key=key, _disable_deepcopy=True)
+        super().__init__(env, key=key)
+        if policy is None:
+            from sb3_cair.envs.discrete import DiscreteRobotPushMultiExpert
+
+            try:
+                policy = DiscreteRobotPushMultiExpert(env)
+            except ValueError:
+                raise ValueError(
+                    "DiscreteOracleTeacher needs a policy (an SB3 model or a callable obs -> action); only "
+                    f"RobotPushMultiDiscrete-v0 has a default one, not {env.spec.id if env.spec else env}."
+                ) from None
+        if not (callable(getattr(policy, "predict", None)) or callable(policy)):
+            raise ValueError(f"DiscreteOracleTeacher's policy must have predict() or be callable, got {policy!r}.")
+        self.policy = policy
+
+    def oracle_action(self, obs: Any) -> int:
+        """The oracle's discrete action in ``obs``."""
+        predict: Callable | None = getattr(self.policy, "predict", None)
+        action = predict(obs, deterministic=True)[0] if callable(predict) else self.policy(obs)
+        return int(np.asarray(action).reshape(()))
+
+    def feedback(
+        self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]
+    ) -> int:
+        return 1 if int(np.asarray(action).reshape(())) == self.oracle_action(obs) else -1
