@@ -15,7 +15,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from summarize import Run, group, load_runs
+from summarize import Run, chosen, group, load_runs
 
 
 def late_mean(run: Run, task: str) -> float:
@@ -39,9 +39,9 @@ def table(runs: list[Run], task: str, only: list[str] | None) -> list[str]:
         "|---|---|---|---|---|---|",
     ]
     for name in sorted(rows):
-        if only and name not in only:
-            continue
         for run in sorted(rows[name], key=lambda r: r.seed):
+            if only and not chosen(run, only):
+                continue
             ref = sac.get(run.seed)
             when = "-"
             if ref is not None and name != "sac":
@@ -57,7 +57,7 @@ def table(runs: list[Run], task: str, only: list[str] | None) -> list[str]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", type=Path)
-    parser.add_argument("--rows", nargs="+", help="only these rows (names as in run.py, without the task)")
+    parser.add_argument("--rows", nargs="+", help="only these rows: names as in run.py, or task/name (bw/sac)")
     args = parser.parse_args(argv)
     runs = load_runs(args.results)
     for task in ("rpm", "bw"):

@@ -94,6 +94,11 @@ def bootstrap_curve(matrix: np.ndarray, reps: int = 5000) -> tuple[np.ndarray, n
     return point["x"], interval["x"]
 
 
+def chosen(run: Run, rows: list[str] | None) -> bool:
+    """Whether a run is one of ``rows`` (names, or task/name), or there is no choice."""
+    return rows is None or run.row in rows or f"{run.task}/{run.row}" in rows
+
+
 def group(runs: list[Run], task: str) -> dict[str, list[Run]]:
     rows: dict[str, list[Run]] = {}
     for run in runs:
@@ -306,11 +311,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", type=Path, help="a profile's folder, e.g. benchmarks/results/quick")
     parser.add_argument(
-        "--rows", nargs="+", help="only these rows (names as in run.py, without the task; default: every row there)"
+        "--rows",
+        nargs="+",
+        help="only these rows: a name as in run.py (every task's row of that name) or task/name "
+        "(bw/sac); default: every row there",
     )
     parser.add_argument("--out", type=Path, help="the report's file (default: report.md in the results folder)")
     args = parser.parse_args(argv)
-    runs = [r for r in load_runs(args.results) if args.rows is None or r.row in args.rows]
+    runs = [r for r in load_runs(args.results) if chosen(r, args.rows)]
     out = args.out or args.results / "report.md"  # the figures go beside it
     if not runs:
         print(f"no finished cells under {args.results}")

@@ -49,6 +49,8 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert "success, mean of all evaluations" in report
     for png in ("rpm_steps.png", "rpm_wallclock.png"):
         assert (tmp_path / "smoke" / png).stat().st_size > 1000
+    only_sac = run(["benchmarks/summarize.py", str(tmp_path / "smoke"), "--rows", "rpm/sac", "--out", str(tmp_path / "s.md")])
+    assert "| sac | 1 |" in only_sac and "| cair-push | 1 |" not in only_sac and (tmp_path / "rpm_steps.png").exists()
     per_seed = run(["benchmarks/per_seed.py", str(tmp_path / "smoke")])
     assert "| cair-push | 0 |" in per_seed and "| sac | 0 |" in per_seed and "at SAC's wall-clock" in per_seed
     # The diagnosis of the CAIR cell re-creates its teacher from the cell's config.
