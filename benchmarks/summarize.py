@@ -320,6 +320,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     runs = [r for r in load_runs(args.results) if chosen(r, args.rows)]
     out = args.out or args.results / "report.md"  # the figures go beside it
+    out.parent.mkdir(parents=True, exist_ok=True)
     if not runs:
         print(f"no finished cells under {args.results}")
         return 1
