@@ -49,6 +49,8 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert "success, mean of all evaluations" in report
     for png in ("rpm_steps.png", "rpm_wallclock.png"):
         assert (tmp_path / "smoke" / png).stat().st_size > 1000
+    only_sac = run(["benchmarks/summarize.py", str(tmp_path / "smoke"), "--rows", "rpm/sac", "--out", str(tmp_path / "s.md")])
+    assert "| sac | 1 |" in only_sac and "| cair-push | 1 |" not in only_sac and (tmp_path / "rpm_steps.png").exists()
     per_seed = run(["benchmarks/per_seed.py", str(tmp_path / "smoke")])
     assert "| cair-push | 0 |" in per_seed and "| sac | 0 |" in per_seed and "at SAC's wall-clock" in per_seed
     # The diagnosis of the CAIR cell re-creates its teacher from the cell's config.
@@ -176,7 +178,7 @@ def test_profiles_name_known_rows_and_noise_reuses_the_quick_folder(tmp_path):
     lines = out.strip().splitlines()
     assert len(lines) == 3 * 7  # 3 seeds x (the shipped row, SAC, five imperfect teachers)
     assert sum("NoisyFeedback" in line for line in lines) == 9 and sum("SparseFeedback" in line for line in lines) == 6
-    for profile in ("smoke", "quick", "confirm", "paper"):
+    for profile in ("smoke", "quick", "confirm", "long", "paper"):
         run(["benchmarks/run.py", profile, "--results", str(tmp_path), "--dry-run"])  # every row is known
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import run as runner
