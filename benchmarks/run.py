@@ -592,11 +592,16 @@ def ray_cell(args: list[str], label: str, folder: str, shared: bool, board) -> t
 
     if shared:  # a rerun after a lost worker finds the lost attempt's files: start clean (keep the driver's marker)
         here = Path(folder)
+        if not here.is_dir():
+            raise FileNotFoundError(
+                f"--shared-results: the cell's folder {folder} does not exist on node {platform.node()}; the results "
+                "folder must be at the same path on every node (or leave --shared-results out to send files back)."
+            )
         for leftover in here.iterdir():
             if leftover.name != "cell.json":
                 shutil.rmtree(leftover) if leftover.is_dir() else leftover.unlink()
         return execute(args, here, report), None
-    results = hashlib.sha1(folder.encode()).hexdigest()[:12]  # one profile's cells apart from another's
+    results = hashlib.sha1(folder.encode()).hexdigest()[:12]  # the head's folder of this cell: results apart
     here = Path(tempfile.gettempdir()) / "sb3-cair-cells" / results / label
     shutil.rmtree(here, ignore_errors=True)
     here.mkdir(parents=True)

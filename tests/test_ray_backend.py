@@ -207,6 +207,12 @@ def test_the_ray_task_runs_the_command_in_a_cell_folder_and_sends_back_its_files
     assert json.loads((folder / "cell.json").read_text()) == {"status": "running"}
 
 
+def test_a_shared_folder_missing_on_the_worker_says_what_to_do(tmp_path):
+    runner = _runner()
+    with pytest.raises(FileNotFoundError, match="must be at the same path on every node"):
+        runner.ray_cell(["-c", "pass"], "a/b/seed_0", str(tmp_path / "nowhere"), True, Board())
+
+
 def test_a_failing_command_is_a_failed_outcome_not_an_exception(tmp_path):
     runner = _runner()
     outcome, files = runner.ray_cell(["-c", "raise SystemExit(3)"], "a/b/seed_0", str(tmp_path / "f"), False, Board())
