@@ -293,12 +293,9 @@ def make_portable(folder: Path, roots: list[str]) -> None:
 def installed_code_version() -> str:
     """The sb3-cair this interpreter imports: its git commit (``+changes`` if ``sb3_cair/`` differs from it) when it
     is a checkout, else the package version."""
-    import importlib.util
-
-    spec = importlib.util.find_spec("sb3_cair")
-    if spec is None or spec.origin is None:
+    package = installed_package_folder()
+    if package is None:
         return "?"
-    package = Path(spec.origin).parent
     git = ["git", "-C", str(package.parent)]
     try:
         commit = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False)
