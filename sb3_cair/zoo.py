@@ -1,6 +1,6 @@
 """
-CAIR in rl-zoo3: the zoo's own train / enjoy entry points with ``cair`` in its algorithm table, CAIR's optuna
-search space, and the hyperparameter files shipped with sb3-cair.
+CAIR in rl-zoo3: the zoo's own train / enjoy entry points with ``cair`` (and ``dqn_tamer``, ``deep_tamer``) in its
+algorithm table, CAIR's optuna search space, and the hyperparameter files shipped with sb3-cair.
 
     python -m sb3_cair.train --algo cair --env RobotPushMulti-v0 -n 20000 --eval-freq 2000 --seed 1
     python -m sb3_cair.enjoy --algo cair --env RobotPushMulti-v0 -f logs/ --no-render
@@ -28,6 +28,7 @@ import yaml
 
 import sb3_cair  # noqa: F401  (registers the tasks)
 from sb3_cair.cair import CAIR
+from sb3_cair.tamer import DQNTAMER, DeepTAMER
 
 #: The hyperparameter files shipped with the package (the repository's top-level hyperparams/ points here).
 HYPERPARAMS_DIR = Path(__file__).parent / "hyperparams"
@@ -79,11 +80,16 @@ def convert_cair_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     return hyperparams
 
 
+#: The package's algorithms under their zoo names (``--algo``).
+ALGORITHMS: dict[str, type] = {"cair": CAIR, "dqn_tamer": DQNTAMER, "deep_tamer": DeepTAMER}
+
+
 def register_cair() -> None:
-    """Add ``cair`` to rl-zoo3's algorithm table and to its optuna samplers (idempotent)."""
+    """Add ``cair``, ``dqn_tamer`` and ``deep_tamer`` to rl-zoo3's algorithm table, and CAIR to its optuna samplers
+    (idempotent)."""
     from rl_zoo3 import hyperparams_opt, utils
 
-    utils.ALGOS["cair"] = CAIR  # the train, enjoy and exp_manager modules share this dict
+    utils.ALGOS.update(ALGORITHMS)  # the train, enjoy and exp_manager modules share this dict
     hyperparams_opt.HYPERPARAMS_SAMPLER["cair"] = sample_cair_params
     hyperparams_opt.HYPERPARAMS_CONVERTER["cair"] = convert_cair_params
 
@@ -201,15 +207,22 @@ def train(argv: list[str] | None = None) -> None:
     zoo_train_module.train()
 
 
-class _CAIRToEnjoy(CAIR):
-    """CAIR for the zoo's ``enjoy``: the zoo shrinks the replay buffer only for its own off-policy algorithms, so
-    this loads with both of CAIR's buffers at one transition (a model that only acts needs none)."""
+#: The buffer sizes a model that only acts can load with (the zoo's ``enjoy`` shrinks the replay buffer only for
+#: its own off-policy algorithms): each buffer of the algorithm at one transition.
+_ENJOY_BUFFERS = {"cair": ("buffer_size", "teach_buffer_size"), "dqn_tamer": ("buffer_size", "h_buffer_size")}
+_ENJOY_BUFFERS["deep_tamer"] = _ENJOY_BUFFERS["dqn_tamer"]
 
-    @classmethod
-    def load(cls, path, env=None, device="auto", custom_objects=None, print_system_info=False, force_reset=True, **kwargs):  # type: ignore[no-untyped-def, override]
-        kwargs.setdefault("buffer_size", 1)
-        kwargs.setdefault("teach_buffer_size", 1)
-        return CAIR.load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+
+def _to_enjoy(name: str) -> type:
+    """``ALGORITHMS[name]`` whose ``load`` sets every buffer to one transition unless told otherwise."""
+    algo = ALGORITHMS[name]
+
+    def load(cls, path, env=None, device="auto", custom_objects=None, print_system_info=False, force_reset=True, **kwargs):  # type: ignore[no-untyped-def]
+        for size in _ENJOY_BUFFERS[name]:
+            kwargs.setdefault(size, 1)
+        return algo.load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+
+    return type(algo.__name__, (algo,), {"load": classmethod(load), "__doc__": algo.__doc__})
 
 
 def enjoy(argv: list[str] | None = None) -> None:
@@ -218,6 +231,6 @@ def enjoy(argv: list[str] | None = None) -> None:
     from rl_zoo3 import utils
     from rl_zoo3.enjoy import enjoy as zoo_enjoy
 
-    utils.ALGOS["cair"] = _CAIRToEnjoy
+    utils.ALGOS.update({name: _to_enjoy(name) for name in ALGORITHMS})
     sys.argv = [sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
     zoo_enjoy()

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3 import SAC
 from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_cair import CAIR
@@ -78,7 +79,7 @@ def test_teach_step_trains_only_teach_learner():
     env_before = [p.clone() for p in model.policy.actor.parameters()] + [p.clone() for p in model.policy.critic.parameters()]
     teach_before = [p.clone() for p in model.teach_actor.parameters()] + [p.clone() for p in model.teach_critic.parameters()]
     with model._teach_learner():
-        type(model).__mro__[1].train(model, gradient_steps=2, batch_size=32)  # SAC.train on the Teach side only
+        SAC.train(model, gradient_steps=2, batch_size=32)  # SAC.train on the Teach side only
     env_after = list(model.policy.actor.parameters()) + list(model.policy.critic.parameters())
     teach_after = list(model.teach_actor.parameters()) + list(model.teach_critic.parameters())
     assert all(th.equal(a, b) for a, b in zip(env_before, env_after, strict=True))

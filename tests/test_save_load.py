@@ -222,11 +222,11 @@ def test_reset_noise_resamples_both_learners_gsde_matrices():
 
 
 def test_enjoy_loads_without_full_size_buffers(tmp_path):
-    from sb3_cair.zoo import _CAIRToEnjoy
+    from sb3_cair.zoo import _to_enjoy
 
     env = taught_pendulum()
     CAIR("MlpPolicy", env, policy_kwargs=SMALL).save(tmp_path / "cair")
-    loaded = _CAIRToEnjoy.load(tmp_path / "cair", env=env)
+    loaded = _to_enjoy("cair").load(tmp_path / "cair", env=env)
     assert type(loaded) is CAIR and loaded.replay_buffer.buffer_size == 1 and loaded.teach_buffer.buffer_size == 1
 
 

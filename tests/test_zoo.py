@@ -56,6 +56,8 @@ RUNS = (
     + [("cair", env_id, "cair_paper") for env_id in entries("cair_paper.yml")]
     + [("sac", "RobotPushMulti-v0", None), ("td3", "RobotPushMulti-v0", None), ("sac", "RobotPushMultiGoal-v0", None)]
     + [("sac", "RobotPushMultiGoal-v0", "sac_her6"), ("dqn", "RobotPushMultiDiscrete-v0", None)]
+    + [("dqn_tamer", "RobotPushMultiDiscrete-v0", conf) for conf in [None, "dqn_tamer_superhuman", "dqn_tamer_pg"]]
+    + [("deep_tamer", "RobotPushMultiDiscrete-v0", None)]
 )
 
 
@@ -67,8 +69,19 @@ def test_train_every_entry(tmp_path, algo, env_id, conf):
     run_dir = tmp_path / "logs" / algo / f"{env_id}_1"
     assert (run_dir / f"{env_id}.zip").exists()
     saved = (run_dir / env_id / "config.yml").read_text()  # the zoo writes it with python tags
-    if algo == "cair":
+    if algo in ("cair", "dqn_tamer", "deep_tamer"):
         assert "env_wrapper" in saved and "sb3_cair.teachers" in saved
+
+
+@pytest.mark.expensive
+def test_enjoy_a_dqn_tamer_model(tmp_path):
+    train(tmp_path, "dqn_tamer", "RobotPushMultiDiscrete-v0", "-params", "learning_starts:100", "batch_size:64")
+    result = run(
+        ["-m", "sb3_cair.enjoy", "--algo", "dqn_tamer", "--env", "RobotPushMultiDiscrete-v0", "-f", "logs", "--no-render",
+         "-n", "150"],
+        tmp_path,
+    )  # fmt: skip
+    assert "Mean reward" in result.stdout or "Episode Reward" in result.stdout
 
 
 @pytest.mark.expensive

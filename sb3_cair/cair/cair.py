@@ -2,9 +2,6 @@ from __future__ import annotations
 
 import io
 import pathlib
-import pickle
-import warnings
-from collections import deque
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any, ClassVar, TypeVar
@@ -16,10 +13,8 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
-from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, update_learning_rate
-from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 from stable_baselines3.sac import SAC
 
 from sb3_cair.cair.policies import (
@@ -31,14 +26,9 @@ from sb3_cair.cair.policies import (
     validate_trust,
     validate_trust_filter,
 )
-from sb3_cair.common.buffers import CAIRReplayBuffers, DictFeedbackReplayBuffer, FeedbackReplayBuffer
-from sb3_cair.common.feedback import (
-    FEEDBACK_KEY,
-    missing_feedback_error,
-    steps_ago_key,
-    validate_feedback,
-    validate_steps_ago,
-)
+from sb3_cair.common.buffers import DictFeedbackReplayBuffer, FeedbackReplayBuffer
+from sb3_cair.common.collect import FeedbackCollector, check_feedback_settings
+from sb3_cair.common.feedback import FEEDBACK_KEY
 
 SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
 
@@ -85,54 +75,7 @@ class _PrefixedLogger:
         return getattr(self._logger, name)
 
 
-class _TransitionTap:
-    """Stands in for the Env replay buffer in ``_store_transition``: forwards ``add`` and keeps what was added."""
-
-    def __init__(self, buffer: ReplayBuffer):
-        self.buffer = buffer
-        self.added: tuple[Any, ...] | None = None
-
-    def add(self, obs: Any, next_obs: Any, action: np.ndarray, reward: np.ndarray, done: np.ndarray, infos: list) -> None:
-        self.buffer.add(obs, next_obs, action, reward, done, infos)
-        self.added = (obs, next_obs, action, done, infos)
-
-
-def _starts_with(path: str | pathlib.Path | io.BufferedIOBase, magic: bytes) -> bool:
-    """Whether the file at ``path`` begins with ``magic`` (False for file objects and unreadable paths)."""
-    if not isinstance(path, (str, pathlib.Path)):
-        return False
-    try:
-        with open(path, "rb") as file:
-            return file.read(len(magic)) == magic
-    except OSError:
-        return False
-
-
-def _check_finite(new_obs: np.ndarray | dict[str, np.ndarray], reward: np.ndarray, infos: list[dict[str, Any]]) -> None:
-    """Refuse a step whose observation (terminal ones included) or reward holds NaN or inf, before it is stored:
-    one such value in a replay buffer spoils every batch that samples it."""
-    parts = [("observation", new_obs), ("reward", reward)]
-    parts += [("terminal observation", info["terminal_observation"]) for info in infos if "terminal_observation" in info]
-    for name, value in parts:
-        arrays = value.values() if isinstance(value, dict) else [value]
-        for array in arrays:
-            array = np.asarray(array)
-            if array.dtype.kind in "fc" and not np.all(np.isfinite(array)):
-                raise ValueError(
-                    f"The environment returned a {name} with NaN or inf ({array.tolist() if array.size <= 8 else array}); "
-                    "CAIR stores nothing of this step. Find where it comes from with SB3's VecCheckNan wrapper "
-                    "(stable_baselines3.common.vec_env.VecCheckNan(venv, raise_exception=True))."
-                )
-
-
-def _take(obs: np.ndarray | dict[str, np.ndarray], index: int) -> np.ndarray | dict[str, np.ndarray]:
-    """Row ``index`` of a batched observation (kept 2-D: shape (1, ...)), copied."""
-    if isinstance(obs, dict):
-        return {key: np.array(value[index : index + 1]) for key, value in obs.items()}
-    return np.array(obs[index : index + 1])
-
-
-class CAIR(SAC):
+class CAIR(FeedbackCollector, SAC):
     """
     Continuous Action-space Interactive Reinforcement learning (CAIR).
 
@@ -297,10 +240,7 @@ class CAIR(SAC):
             raise ValueError(f"teach_buffer_size must be a positive integer, got {teach_buffer_size!r}.")
         if not 0.0 <= float(teach_gamma) <= 1.0:
             raise ValueError(f"teach_gamma must be in [0, 1], got {teach_gamma!r}.")
-        if not (isinstance(feedback_horizon, (int, np.integer)) and feedback_horizon >= 0):
-            raise ValueError(f"feedback_horizon must be a non-negative integer, got {feedback_horizon!r}.")
-        if not isinstance(feedback_key, str) or not feedback_key:
-            raise ValueError(f"feedback_key must be a non-empty string, got {feedback_key!r}.")
+        check_feedback_settings(feedback_key, feedback_horizon)
 
         super().__init__(
             policy_class,
@@ -341,15 +281,12 @@ class CAIR(SAC):
         self._teach_added = 0  # feedback transitions stored so far
         self._teach_added_at_update: int | None = None  # ... when Teach's update schedule last looked
         self._teach_update_credit = 0.0
-        self.feedback_key = feedback_key
-        self.feedback_horizon = int(feedback_horizon)
+        self._init_feedback(feedback_key, feedback_horizon)
         self.teach_buffer = None  # type: ignore[assignment]
         self.teach_log_ent_coef: th.Tensor | None = None
         self.teach_ent_coef_optimizer: th.optim.Adam | None = None
         self.teach_ent_coef_tensor: th.Tensor | None = None
         self._teach_n_updates = 0
-        self._history_unknown = False  # True after load, until load_replay_buffer restores the recent transitions
-        self._dropped_credit_warned = False
         self._reset_rollout_stats()
         if _init_setup_model:
             self._setup_model()
@@ -390,7 +327,7 @@ class CAIR(SAC):
                 device=self.device,
                 n_envs=1,  # feedback transitions are stored one at a time
             )
-        self._recent: list[deque] = [deque(maxlen=self.feedback_horizon + 1) for _ in range(self.n_envs)]
+        self._reset_recent(self.n_envs)
 
     def _create_aliases(self) -> None:
         super()._create_aliases()
@@ -430,74 +367,16 @@ class CAIR(SAC):
     # ------------------------------------------------------------------ collecting
 
     def _reset_rollout_stats(self) -> None:
-        self._steps_seen = 0
-        self._feedback_seen = 0
-        self._positive_seen = 0
+        self._reset_feedback_stats()
         self._trust_sum = 0.0
         self._trust_count = 0
 
-    def _read_feedback(self, infos: list[dict[str, Any]]) -> list[tuple[int, tuple[int, ...]]]:
-        """Validate every env's feedback before anything is stored: (value, offsets) per env."""
-        key, offsets_key = self.feedback_key, steps_ago_key(self.feedback_key)
-        result = []
-        for i, info in enumerate(infos):
-            where = f" (env {i})" if len(infos) > 1 else ""
-            if key not in info:
-                raise missing_feedback_error(key, where)
-            value = validate_feedback(info[key], key, where)
-            offsets = validate_steps_ago(info.get(offsets_key), offsets_key, self.feedback_horizon, where)
-            if value != 0:
-                # The transition being stored now is offset 0, hence the +1.
-                available = len(self._recent[i]) + 1 if i < len(self._recent) else 1
-                if max(offsets) >= available:
-                    if not self._history_unknown:
-                        raise ValueError(
-                            f"info[{offsets_key!r}]{where} = {info.get(offsets_key)!r} refers to a transition before "
-                            f"the first one this learner saw ({available - 1} earlier transitions are known). If this "
-                            "model was loaded to resume training, load its replay buffer too "
-                            "(model.load_replay_buffer(path)), which brings back the recent transitions."
-                        )
-                    known = tuple(offset for offset in offsets if offset < available)
-                    if not self._dropped_credit_warned:
-                        warnings.warn(
-                            f"info[{offsets_key!r}]{where} = {info.get(offsets_key)!r} credits transitions from before "
-                            "this model was loaded, which are unknown (the replay buffer was not loaded): that "
-                            "feedback is dropped. Load the replay buffer with the model to keep it. (Warned once.)"
-                        )
-                        self._dropped_credit_warned = True
-                    offsets = known
-            result.append((value, offsets))
-        return result
-
-    def _store_transition(
-        self,
-        replay_buffer: ReplayBuffer,
-        buffer_action: np.ndarray,
-        new_obs: np.ndarray | dict[str, np.ndarray],
-        reward: np.ndarray,
-        dones: np.ndarray,
-        infos: list[dict[str, Any]],
+    def _credit(
+        self, obs: Any, next_obs: Any, action: np.ndarray, feedback: int, done: Any, info: dict, weight: float
     ) -> None:
-        feedback = self._read_feedback(infos)
-        _check_finite(new_obs, reward, infos)
-        tap = _TransitionTap(replay_buffer)
-        # SAC's own storing (unnormalized observations, terminal observations) writes the Env buffer.
-        super()._store_transition(tap, buffer_action, new_obs, reward, dones, infos)  # type: ignore[arg-type]
-        assert tap.added is not None
-        obs, next_obs, action, done, added_infos = tap.added
-        if len(self._recent) != len(infos):
-            self._recent = [deque(maxlen=self.feedback_horizon + 1) for _ in infos]
-        for i, (value, offsets) in enumerate(feedback):
-            self._recent[i].append((_take(obs, i), _take(next_obs, i), np.array(action[i : i + 1]), done[i], added_infos[i]))
-            if value == 0:
-                continue
-            self._feedback_seen += 1
-            self._positive_seen += int(value > 0)
-            for offset in offsets:
-                o, no, a, d, info = self._recent[i][-1 - offset]
-                self.teach_buffer.add(o, no, a, np.array([float(value)]), np.array([d]), [info])
-                self._teach_added += 1
-        self._steps_seen += len(infos)
+        # The Teach learner's reward is the feedback itself: every credited transition in full (weights unused).
+        self.teach_buffer.add(obs, next_obs, action, np.array([float(feedback)]), np.array([done]), [info])
+        self._teach_added += 1
 
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
@@ -513,12 +392,7 @@ class CAIR(SAC):
         return action, buffer_action
 
     def dump_logs(self) -> None:
-        if self._steps_seen > 0:
-            self.logger.record("rollout/feedback_rate", self._feedback_seen / self._steps_seen)
-            # The share of steps whose acted action the teacher approved (+1), silent steps included.
-            self.logger.record("rollout/approved_frac", self._positive_seen / self._steps_seen)
-        if self._feedback_seen > 0:
-            self.logger.record("rollout/feedback_positive_frac", self._positive_seen / self._feedback_seen)
+        self._record_feedback_stats(self.logger)
         if self._trust_count > 0:
             self.logger.record("rollout/trust_mean", self._trust_sum / self._trust_count)
         self.logger.record("rollout/teach_buffer_size", self.teach_buffer.size())
@@ -652,31 +526,20 @@ class CAIR(SAC):
                         raise ValueError(f"CAIR.load got two values for {name}: {blend[name]!r} and {value!r}.")
                     blend[name] = value
         blend = {name: _BLEND_SETTINGS[name][1](value) for name, value in blend.items()}  # before anything is loaded
-        try:
-            model = super().load(
-                path,
-                env=env,
-                device=device,
-                custom_objects=custom_objects,
-                print_system_info=print_system_info,
-                force_reset=force_reset,
-                **kwargs,
-            )
-        except ValueError as error:
-            if "wasn't a zip-file" in str(error) and _starts_with(path, pickle.PROTO):
-                raise ValueError(
-                    f"{path} is a pickle, not a saved model (a zip archive): replay buffers, written by "
-                    "save_replay_buffer, are loaded into a model with model.load_replay_buffer(path)."
-                ) from None
-            raise
+        model = super().load(
+            path,
+            env=env,
+            device=device,
+            custom_objects=custom_objects,
+            print_system_info=print_system_info,
+            force_reset=force_reset,
+            **kwargs,
+        )
         for name in _BLEND_SETTINGS:  # written by older versions, which let these keywords into the instance dict
             model.__dict__.pop(name, None)
         for name, value in blend.items():
             setattr(model.policy, _BLEND_SETTINGS[name][0], value)
         model._sync_blend_settings()
-        # Transitions seen before the save are unknown until load_replay_buffer brings them back: feedback
-        # that a delayed teacher credits to them is dropped (with one warning) rather than refused.
-        model._history_unknown = True
         return model
 
     def _excluded_save_params(self) -> list[str]:
@@ -688,9 +551,7 @@ class CAIR(SAC):
             "teach_buffer",
             "teach_batch_norm_stats",
             "teach_batch_norm_stats_target",
-            "_recent",
-            "_history_unknown",
-            "_dropped_credit_warned",
+            *self.FEEDBACK_STATE,
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
@@ -702,56 +563,3 @@ class CAIR(SAC):
         else:
             variables.append("teach_ent_coef_tensor")
         return state_dicts, variables
-
-    def save_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase) -> None:
-        """
-        Save both replay buffers (Env transitions and Teach's feedback transitions) and the recent transitions
-        that delayed feedback may still be credited to, as one pickle file.
-
-        :param path: file to write (created with its folders if needed)
-        """
-        assert self.replay_buffer is not None, "The replay buffer is not defined"
-        save_to_pkl(
-            path, CAIRReplayBuffers(self.replay_buffer, self.teach_buffer, [list(r) for r in self._recent]), self.verbose
-        )
-
-    def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
-        """
-        Load what :meth:`save_replay_buffer` wrote. A plain SB3 replay buffer (e.g. saved by SAC) is accepted
-        for the Env learner, with a warning; Teach's buffer is then left as it is. The file is a pickle, read
-        with SB3's ``load_from_pkl``: load only files you trust.
-
-        :param path: the pickle file
-        :param truncate_last_traj: as in SB3 (only for a ``HerReplayBuffer``)
-        """
-        try:
-            loaded = load_from_pkl(path, self.verbose)
-        except (pickle.UnpicklingError, EOFError, AttributeError, ImportError, IndexError, TypeError) as error:
-            kind = "a zip archive (a saved model? load it with CAIR.load)" if _starts_with(path, b"PK") else "not a pickle"
-            raise ValueError(
-                f"{path} is {kind}: it could not be read as replay buffers ({type(error).__name__}: {error}). "
-                "Give a file written by CAIR.save_replay_buffer (or by SB3's save_replay_buffer)."
-            ) from None
-        if isinstance(loaded, CAIRReplayBuffers):
-            env_buffer, teach_buffer, recent = loaded.env, loaded.teach, loaded.recent
-        elif isinstance(loaded, ReplayBuffer):
-            warnings.warn(
-                f"{path} holds a single SB3 replay buffer, not CAIR's pair of buffers: it is loaded as the Env "
-                "learner's buffer and the Teach learner's buffer is left as it is."
-            )
-            env_buffer, teach_buffer, recent = loaded, self.teach_buffer, [list(r) for r in self._recent]
-        else:
-            raise ValueError(
-                f"{path} does not hold replay buffers (found {type(loaded).__name__}); "
-                "give a file written by CAIR.save_replay_buffer (or by SB3's save_replay_buffer)."
-            )
-        if isinstance(env_buffer, HerReplayBuffer):
-            assert self.env is not None, "You must pass an environment at load time when using `HerReplayBuffer`"
-            env_buffer.set_env(self.env)
-            if truncate_last_traj:
-                env_buffer.truncate_last_trajectory()
-        for buffer in (env_buffer, teach_buffer):
-            buffer.device = self.device  # as SB3 does (GH#1561)
-        self.replay_buffer, self.teach_buffer = env_buffer, teach_buffer
-        self._recent = [deque(r, maxlen=self.feedback_horizon + 1) for r in recent]
-        self._history_unknown = False

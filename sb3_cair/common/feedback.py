@@ -6,11 +6,16 @@ A teacher (a Gymnasium wrapper, see :mod:`sb3_cair.teachers`) writes one value p
 
     info["feedback"]            # -1 (bad), +1 (good) or 0 (the teacher said nothing this step)
     info["feedback_steps_ago"]  # optional: which earlier transition(s) the feedback is about
+    info["feedback_weights"]    # optional: with several offsets, each one's share of the feedback
 
 ``feedback_steps_ago`` counts transitions of the same environment (across episode resets): 0 is the
 transition that produced this ``info`` (the default when the key is absent), ``d`` the one taken ``d``
 steps earlier. A delayed teacher reports ``d``; a credit window (a human's key press that is about
 several recent steps) reports a sequence of offsets, and the feedback is credited to each of them.
+``feedback_weights`` (one non-negative number per offset, summing to at most 1; default: equal shares) says how
+likely the feedback is to be about each of them, as Deep TAMER's credit window does
+(:mod:`sb3_cair.common.credit`). Deep TAMER and DQN-TAMER weight their feedback model's loss by it; CAIR credits
+every offset in full (its Teach learner's reward is the feedback itself) and reads the weights only to check them.
 
 Silence (0) is never a reward of 0 for the Teach learner: such steps are not stored for it at all.
 """
@@ -28,6 +33,8 @@ import numpy as np
 FEEDBACK_KEY = "feedback"
 #: Suffix of the key (``"feedback_steps_ago"`` by default) that says which earlier transition the feedback is about.
 STEPS_AGO_SUFFIX = "_steps_ago"
+#: Suffix of the key (``"feedback_weights"`` by default) that holds each credited offset's share of the feedback.
+WEIGHTS_SUFFIX = "_weights"
 
 VALID_FEEDBACK = (-1, 0, 1)
 
@@ -35,6 +42,11 @@ VALID_FEEDBACK = (-1, 0, 1)
 def steps_ago_key(feedback_key: str = FEEDBACK_KEY) -> str:
     """The ``info`` key that holds the credit offsets for ``feedback_key``."""
     return feedback_key + STEPS_AGO_SUFFIX
+
+
+def weights_key(feedback_key: str = FEEDBACK_KEY) -> str:
+    """The ``info`` key that holds the credit weights for ``feedback_key``."""
+    return feedback_key + WEIGHTS_SUFFIX
 
 
 def validate_feedback(value: Any, key: str = FEEDBACK_KEY, where: str = "") -> int:
@@ -89,10 +101,36 @@ def validate_steps_ago(value: Any, key: str, horizon: int, where: str = "") -> t
     return tuple(result)
 
 
-def missing_feedback_error(key: str, where: str = "") -> ValueError:
+def validate_weights(value: Any, key: str, n_offsets: int, where: str = "") -> tuple[float, ...]:
+    """
+    Check the credit weights of one step and return them as a tuple of floats, one per offset.
+
+    :param value: ``None`` (equal shares, ``1 / n_offsets`` each), a number (with one offset) or a sequence
+    :param key: the info key it was read from (for the error message)
+    :param n_offsets: how many offsets the step credits
+    :param where: extra context for the error message
+    :raises ValueError: for a length other than the offsets', negative or non-finite weights, or a sum above 1
+    """
+    if value is None:
+        return (1.0 / n_offsets,) * n_offsets
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    weights = tuple(value) if isinstance(value, (Sequence, np.ndarray)) and not isinstance(value, str) else (value,)
+    numbers_ok = all(isinstance(w, numbers.Real) and not isinstance(w, (bool, np.bool_)) for w in weights)
+    if not numbers_ok or len(weights) != n_offsets:
+        raise ValueError(f"info[{key!r}]{where} must hold one number per credited offset ({n_offsets}), got {value!r}.")
+    result = tuple(float(w) for w in weights)
+    if not all(math.isfinite(w) and w >= 0.0 for w in result) or sum(result) > 1.0 + 1e-6:
+        raise ValueError(
+            f"info[{key!r}]{where} must hold non-negative shares of the feedback that sum to at most 1, got {value!r}."
+        )
+    return result
+
+
+def missing_feedback_error(key: str, where: str = "", algo: str = "CAIR") -> ValueError:
     """The error raised when a step's info has no feedback: it says how to fix it."""
     return ValueError(
-        f"CAIR needs teacher feedback in every step's info under the key {key!r}, but the info{where} has no such key. "
+        f"{algo} needs teacher feedback in every step's info under the key {key!r}, but the info{where} has no such key. "
         "Wrap the environment with a teacher from `sb3_cair.teachers` (for instance "
         "`SeeableTeacher(gym.make('BipedalWalker-v3'))`, or `CallableTeacher(env, fn)` for your own rule), "
         "or pass `feedback_key=` if your teacher writes another key."

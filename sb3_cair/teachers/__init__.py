@@ -14,6 +14,7 @@ True
 from sb3_cair.teachers.base import CallableTeacher, Teacher
 from sb3_cair.teachers.heuristic import PendulumTeacher, PushGoalTeacher, PushTeacher, SeeableTeacher
 from sb3_cair.teachers.modifiers import (
+    CreditWindow,
     DelayedFeedback,
     FeedbackBudget,
     FeedbackModifier,
@@ -25,6 +26,7 @@ from sb3_cair.teachers.oracle import DiscreteOracleTeacher, OracleTeacher
 
 __all__ = [
     "CallableTeacher",
+    "CreditWindow",
     "DelayedFeedback",
     "DiscreteOracleTeacher",
     "FeedbackBudget",

@@ -14,7 +14,8 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from sb3_cair.common.feedback import FEEDBACK_KEY, steps_ago_key
+from sb3_cair.common.credit import DEEP_TAMER_WINDOW, steps_in_window
+from sb3_cair.common.feedback import FEEDBACK_KEY, steps_ago_key, weights_key
 from sb3_cair.teachers.base import Teacher
 
 
@@ -175,6 +176,59 @@ class DelayedFeedback(FeedbackModifier):
         offsets = tuple(o + self.steps for o in delayed_offsets)
         info[offsets_key] = offsets[0] if len(offsets) == 1 else list(offsets)
         return delayed_value
+
+
+class CreditWindow(FeedbackModifier):
+    """
+    Deep TAMER's credit assignment for a teacher at a fixed pace: each signal is credited to the transitions shown
+    between ``window[1]`` and ``window[0]`` seconds before it, each weighted by its share of the uniform delay
+    density over that window (:func:`sb3_cair.common.credit.steps_in_window`), through ``info["feedback_steps_ago"]``
+    and ``info["feedback_weights"]``. What the inner teacher said about its offsets is replaced: the rule stands for
+    a learner that does not know the teacher's exact reaction time. Compose it with
+    :class:`DelayedFeedback` to simulate a teacher who reacts late, e.g.
+    ``CreditWindow(DelayedFeedback(teacher, steps=5), step_seconds=0.1)``.
+
+    Offsets before the first step of the stream (since the last seeded reset) are left out; a signal with none
+    left is dropped (silence). Deep TAMER's 0.2-4 s at 0.1 s a step credits offsets 2 to 39, 1/38 each; the learner's
+    ``feedback_horizon`` must reach the oldest offset.
+
+    :param env: an environment wrapped with a teacher
+    :param step_seconds: how long each step is shown to the teacher (0.1: 10 steps a second)
+    :param window: (lo, hi), the shortest and longest reaction delay credited, in seconds
+    :param key: the ``info`` key to modify
+    """
+
+    def __init__(
+        self,
+        env: gym.Env,
+        step_seconds: float = 0.1,
+        window: tuple[float, float] = DEEP_TAMER_WINDOW,
+        key: str = FEEDBACK_KEY,
+    ):
+        gym.utils.RecordConstructorArgs.__init__(self, step_seconds=step_seconds, window=tuple(window), key=key)
+        self.offsets, weights = steps_in_window(step_seconds, window)
+        self.weights = tuple(float(w) for w in weights)
+        self.step_seconds, self.window = float(step_seconds), (float(window[0]), float(window[1]))
+        super().__init__(env, key=key)
+        self.t = 0
+
+    def on_reset(self, seeded: bool) -> None:
+        if seeded:  # a new stream: nothing before it can be credited
+            self.t = 0
+
+    def modify(self, value: int, info: dict[str, Any]) -> int:
+        self.t += 1
+        offsets_key, w_key = steps_ago_key(self.key), weights_key(self.key)
+        info.pop(offsets_key, None)
+        info.pop(w_key, None)
+        if value == 0:
+            return 0
+        kept = [(d, w) for d, w in zip(self.offsets, self.weights, strict=True) if d < self.t]
+        if not kept:
+            return 0
+        info[offsets_key] = [d for d, _ in kept]
+        info[w_key] = [w for _, w in kept]
+        return value
 
 
 class ToggleFeedback(FeedbackModifier):
