@@ -9,6 +9,11 @@ was chosen here.
     python benchmarks/discrete_expert.py --first-seed 100 --out benchmarks/results/discrete_expert_confirm.json
 
 The default was chosen on seeds 0-99; seeds 100-199 confirm it.
+
+With ``--random``, a uniformly random policy instead, on the continuous task and on the default table (what "near
+random" means for a learner's success rate), on the same episodes:
+
+    python benchmarks/discrete_expert.py --random --out benchmarks/results/random_policy.json
 """
 
 from __future__ import annotations
@@ -57,12 +62,43 @@ def success(env: gym.Env, policy, episodes: int, first_seed: int) -> dict:
     }
 
 
+def random_policy(args: argparse.Namespace) -> None:
+    rows = {}
+    for name, env in [
+        ("continuous", gym.make("RobotPushMulti-v0")),
+        ("default table", gym.make("RobotPushMultiDiscrete-v0")),
+    ]:
+        env.action_space.seed(args.first_seed)
+        rows[name] = success(env, lambda obs, env=env: env.action_space.sample(), args.episodes, args.first_seed)
+        print(name, rows[name]["success_rate"], flush=True)
+    report(args, rows, policy="uniformly random actions (the action space's own sampler, seeded with the first seed)")
+
+
+def report(args: argparse.Namespace, rows: dict, **extra: object) -> None:
+    """Write the rows' success rates with the command, episodes and seeds."""
+    flag = " --random" if args.random else ""
+    result = {
+        "command": f"python benchmarks/discrete_expert.py{flag} --episodes {args.episodes} --first-seed {args.first_seed} "
+        f"--out {args.out}",
+        "episodes": args.episodes,
+        "seeds": [args.first_seed, args.first_seed + args.episodes - 1],
+        **extra,
+        "success_rate": {name: row["success_rate"] for name, row in rows.items()},
+        "rows": rows,
+    }
+    write_result(args.out, result, ["success_rate"])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--out", default="benchmarks/results/discrete_expert.json")
+    parser.add_argument("--random", action="store_true", help="a uniformly random policy instead of the expert")
     args = parser.parse_args()
+    if args.random:
+        random_policy(args)
+        return
 
     rows = {"continuous": success(gym.make("RobotPushMulti-v0"), RobotPushMultiExpert(), args.episodes, args.first_seed)}
     for directions, magnitudes in TABLES:
@@ -70,16 +106,7 @@ def main() -> None:
         name = f"{directions} directions x {list(magnitudes)} + stay ({env.action_space.n} actions)"
         rows[name] = success(env, DiscreteRobotPushMultiExpert(env), args.episodes, args.first_seed)
         print(name, rows[name]["success_rate"], flush=True)
-    result = {
-        "command": f"python benchmarks/discrete_expert.py --episodes {args.episodes} --first-seed {args.first_seed} "
-        f"--out {args.out}",
-        "episodes": args.episodes,
-        "seeds": [args.first_seed, args.first_seed + args.episodes - 1],
-        "default_table": {"directions": DEFAULT_DIRECTIONS, "magnitudes": list(DEFAULT_MAGNITUDES)},
-        "success_rate": {name: row["success_rate"] for name, row in rows.items()},
-        "rows": rows,
-    }
-    write_result(args.out, result, ["success_rate"])
+    report(args, rows, default_table={"directions": DEFAULT_DIRECTIONS, "magnitudes": list(DEFAULT_MAGNITUDES)})
 
 
 if __name__ == "__main__":

@@ -124,6 +124,18 @@ NOISE_ROWS = [
     for p in shares
 ]  # fmt: skip
 
+# The paper's Figure 2a (the issue "DQN-TAMER and Deep TAMER on a discretized Robot Push Multi"): Robot Push Multi
+# with discrete actions (RobotPushMultiDiscrete-v0, 17 actions), plain DQN, DQN-TAMER with the perfect oracle at a
+# person's rate (10% of the steps), on every step ("TAMER Superhuman") and with P+G, and Deep TAMER with the oracle.
+# Same task key as the continuous rows (same budget, evaluations, seeds), so CAIR's rows sit beside them.
+TAMER_ROWS = [
+    Row("rpm", "dqn", "dqn", "RobotPushMultiDiscrete-v0", "dqn"),
+    Row("rpm", "dqn-tamer", "dqn_tamer", "RobotPushMultiDiscrete-v0", "dqn_tamer"),
+    Row("rpm", "dqn-tamer-superhuman", "dqn_tamer", "RobotPushMultiDiscrete-v0", "dqn_tamer_superhuman"),
+    Row("rpm", "dqn-tamer-pg", "dqn_tamer", "RobotPushMultiDiscrete-v0", "dqn_tamer_pg"),
+    Row("rpm", "deep-tamer", "deep_tamer", "RobotPushMultiDiscrete-v0", "deep_tamer"),
+]
+
 # The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
 CONFIRM_ROWS = [
     *["bw/cair-seeable", "bw/sac", "bw/td3"],
@@ -169,6 +181,15 @@ PROFILES: dict[str, dict] = {
         "seeds": [0, 1, 2],
         "rows": ["bw/cair-seeable", "bw/sac", *[f"{r.task}/{r.name}" for r in NOISE_ROWS]],
         "budgets": {"bw": Budget(30_000, 3_000, 5)},
+        "params": [],
+        "folder": "quick",
+    },
+    # DQN-TAMER and Deep TAMER beside CAIR (push and P+G), in the quick profile's folder: its CAIR cells of the same
+    # seeds are reused, not rerun.
+    "tamer": {
+        "seeds": [0, 1, 2],
+        "rows": ["rpm/cair-push", "rpm/cair-pg", *[f"{r.task}/{r.name}" for r in TAMER_ROWS]],
+        "budgets": {"rpm": Budget(20_000, 2_000, 10)},
         "params": [],
         "folder": "quick",
     },
@@ -251,7 +272,7 @@ class Cell:
 
 def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[int] | None) -> list[Cell]:
     spec = PROFILES[profile]
-    rows = {f"{r.task}/{r.name}": r for r in ROWS + PAPER_ROWS + ABLATION_ROWS + NOISE_ROWS}
+    rows = {f"{r.task}/{r.name}": r for r in ROWS + PAPER_ROWS + ABLATION_ROWS + NOISE_ROWS + TAMER_ROWS}
     selected = only or spec["rows"]
     unknown = [name for name in selected if name not in rows]
     if unknown:
