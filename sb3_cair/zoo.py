@@ -234,3 +234,16 @@ def enjoy(argv: list[str] | None = None) -> None:
     utils.ALGOS.update({name: _to_enjoy(name) for name in ALGORITHMS})
     sys.argv = [sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
     zoo_enjoy()
+
+
+def record_video(argv: list[str] | None = None) -> None:
+    """The zoo's ``record_video`` with the package's algorithms and tasks registered (headless: MUJOCO_GL=egl)."""
+    import runpy
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    register_cair()
+    from rl_zoo3 import utils
+
+    utils.ALGOS.update({name: _to_enjoy(name) for name in ALGORITHMS})
+    sys.argv = [sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
+    runpy.run_module("rl_zoo3.record_video", run_name="__main__", alter_sys=False)

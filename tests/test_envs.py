@@ -181,6 +181,34 @@ def test_render_rgb_array_headless():
     env.close()
 
 
+def _ball_pixels(frame: np.ndarray) -> int:
+    """Pixels of the ball's red (translucent robot over it or not); the goals are green, the table white."""
+    f = frame.astype(int)
+    return int((np.minimum(f[..., 0] - f[..., 1], f[..., 0] - f[..., 2]) > 40).sum())
+
+
+def test_top_view_shows_the_ball_under_the_arm_and_changes_nothing_else():
+    from sb3_cair.envs import RobotPushMultiExpert
+
+    frames, observations = {}, {}
+    for view in ("top", "behind"):
+        env = gym.make("RobotPushMulti-v0", render_mode="rgb_array", view=view)
+        obs, _ = env.reset(seed=3)
+        expert, seen = RobotPushMultiExpert(), [obs]
+        for _ in range(14):  # the gripper has pushed the ball into a goal and is next to it
+            obs, *_ = env.step(expert(obs))
+            seen.append(obs)
+        state = env.unwrapped.task.push_state()
+        assert np.linalg.norm(state.gripper_pos[:2] - state.ball_pos[:2]) < 0.1
+        frames[view], observations[view] = env.render(), np.array(seen)
+        env.close()
+    np.testing.assert_array_equal(observations["top"], observations["behind"])  # a view, not a different task
+    # Seen from behind, the arm hides the ball (what is left of that colour is the robot's own red trim).
+    assert _ball_pixels(frames["top"]) > 300 and _ball_pixels(frames["behind"]) < 100
+    with pytest.raises(ValueError, match="view"):
+        gym.make("RobotPushMulti-v0", view="side")
+
+
 def test_short_her_and_cair_runs():
     her = SAC(
         "MultiInputPolicy",

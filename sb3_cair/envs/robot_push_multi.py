@@ -33,8 +33,9 @@ achieved) stays a valid goal set and the reward of pairs is the same rule.
 ``env.unwrapped.push_state()``), not private attributes.
 
 **Rendering.** ``render_mode="rgb_array"`` works headless with ``MUJOCO_GL=egl`` (or ``osmesa`` with
-libosmesa6 installed); the default view is the fixed top camera ``"top"`` over the table (ball red, goals
-green discs).
+libosmesa6 installed). ``view="top"`` (the default) looks straight down on the four goals with the robot drawn
+translucent, so the arm never hides the ball (red) or the goals (green discs): the view for a person teaching and
+for videos. ``view="behind"`` is the view from behind the robot (the arm hides the ball while it pushes).
 """
 
 from __future__ import annotations
@@ -70,8 +71,14 @@ BALL_RADIUS = 0.025
 #: Action 1.0 moves the end-effector target by this much per step (m), as in Fetch.
 ACTION_SCALE = 0.05
 N_GOALS = 4
-#: The view of ``render()``: from behind the robot's table side, looking down on the table and its goals.
-DEFAULT_CAMERA_CONFIG = {"distance": 1.3, "azimuth": 180.0, "elevation": -65.0, "lookat": np.array([1.3, 0.75, 0.4])}
+#: The views of ``render()``: ``"top"`` straight down on the goals (looking at their centre, set once the task
+#: is built), the robot translucent; ``"behind"`` from behind the robot's table side.
+VIEWS = {
+    "top": {"distance": 0.8, "azimuth": 180.0, "elevation": -90.0, "lookat": np.array([1.363, 0.749, 0.425])},
+    "behind": {"distance": 1.3, "azimuth": 180.0, "elevation": -65.0, "lookat": np.array([1.3, 0.75, 0.4])},
+}
+#: The robot's colour in the top view: translucent, so the ball and goals show through the arm.
+TRANSLUCENT_ROBOT_RGBA = (0.6, 0.65, 0.75, 0.18)
 N_FETCH_OBS = 25
 
 
@@ -112,14 +119,18 @@ class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
     Robot Push Multi as a Gymnasium-Robotics ``GoalEnv`` (see the module docstring for the task).
 
     :param distance_threshold: success distance between the ball's centre and a goal (m)
+    :param view: ``"top"`` (straight down, the robot translucent: it never hides the ball or the goals) or
+        ``"behind"`` (from behind the robot)
     :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``
     :param width: width of rendered frames
     :param height: height of rendered frames
     """
 
-    def __init__(self, distance_threshold: float = 0.05, **kwargs: Any):
+    def __init__(self, distance_threshold: float = 0.05, view: str = "top", **kwargs: Any):
         if not distance_threshold > 0:
             raise ValueError(f"distance_threshold must be positive (metres), got {distance_threshold!r}.")
+        if view not in VIEWS:
+            raise ValueError(f"view must be one of {sorted(VIEWS)}, got {view!r}.")
         initial_qpos = {
             "robot0:slide0": 0.405,
             "robot0:slide1": 0.48,
@@ -139,20 +150,23 @@ class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
             distance_threshold=distance_threshold,
             initial_qpos=initial_qpos,
             reward_type="sparse",
-            default_camera_config={
-                "distance": 1.3,
-                "azimuth": 180.0,
-                "elevation": -65.0,
-                "lookat": np.array([1.3, 0.75, 0.4]),
-            },
+            default_camera_config={k: np.copy(v) if isinstance(v, np.ndarray) else v for k, v in VIEWS[view].items()},
             **kwargs,
         )
-        EzPickle.__init__(self, distance_threshold=distance_threshold, **kwargs)
+        EzPickle.__init__(self, distance_threshold=distance_threshold, view=view, **kwargs)
+        self.view = view
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         centre = self.initial_gripper_xpos[:2]
         corners = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype=np.float64) * GOAL_OFFSET
         self.goal_positions = np.column_stack([centre + corners, np.full(N_GOALS, self.height_offset)])
         self.goal = self.goal_positions.ravel().copy()
+        if view == "top":
+            self.mujoco_renderer.default_cam_config["lookat"] = self.goal_positions.mean(axis=0)
+            for geom in range(self.model.ngeom):
+                body = self._mujoco.mj_id2name(self.model, self._mujoco.mjtObj.mjOBJ_BODY, self.model.geom_bodyid[geom])
+                if (body or "").startswith("robot0:"):
+                    self.model.geom_matid[geom] = -1  # the geom's own colour, not its material's
+                    self.model.geom_rgba[geom] = TRANSLUCENT_ROBOT_RGBA
         self._gripper_geoms = {
             geom
             for geom in range(self.model.ngeom)

@@ -1,0 +1,214 @@
+"""
+The meeting point of a person and the learner: a thread-safe :class:`FeedbackSource` that a page's server (or any
+other input) writes to and :class:`~sb3_cair.human.teacher.HumanTeacher` reads from, without either waiting for
+the other.
+
+It holds the person's presses (each time-stamped on arrival with the source's clock), the toggle state (the value
+held until changed or cleared), the session's controls (pause, pace, "stop teaching"), and what the page shows
+(the latest frame and the step, episode, return and trust).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+MODES = ("press", "toggle")
+#: The pace limits the controls accept (steps per second).
+MIN_PACE, MAX_PACE = 0.5, 60.0
+
+
+@dataclass(frozen=True)
+class Press:
+    """One signal from the person: ``value`` (+1 good, -1 bad; 0 clears a held toggle) at ``time`` (source clock)."""
+
+    time: float
+    value: int
+    mode: str  # "press" or "toggle"
+    client: str = ""
+
+
+@dataclass
+class Frame:
+    """The latest rendered frame (encoded, e.g. JPEG bytes), its sequence number and when it was published."""
+
+    data: bytes
+    seq: int
+    published_at: float
+    status: dict[str, Any] = field(default_factory=dict)
+
+
+def check_value(value: Any, allow_clear: bool) -> int:
+    """A feedback value from outside: +1 or -1 (or 0 when it clears a toggle); anything else is a ValueError."""
+    allowed = (-1, 0, 1) if allow_clear else (-1, 1)
+    if isinstance(value, bool) or not isinstance(value, int) or value not in allowed:
+        raise ValueError(f"feedback value must be one of {allowed}, got {value!r}")
+    return value
+
+
+def check_pace(steps_per_second: Any) -> float:
+    """A pace in steps per second, within [MIN_PACE, MAX_PACE]."""
+    if isinstance(steps_per_second, bool) or not isinstance(steps_per_second, (int, float)):
+        raise ValueError(f"steps_per_second must be a number, got {steps_per_second!r}")
+    if not MIN_PACE <= float(steps_per_second) <= MAX_PACE:
+        raise ValueError(f"steps_per_second must be between {MIN_PACE} and {MAX_PACE}, got {steps_per_second!r}")
+    return float(steps_per_second)
+
+
+class FeedbackSource:
+    """
+    Thread-safe inbox of a person's feedback and the controls of a teaching session.
+
+    :param steps_per_second: the pace the environment steps at (adjustable while running, :meth:`set_pace`)
+    :param clock: the clock presses and frames are stamped with (``time.monotonic``; tests give their own)
+    """
+
+    def __init__(self, steps_per_second: float = 10.0, clock: Callable[[], float] = time.monotonic):
+        self.clock = clock
+        self._lock = threading.Lock()
+        self._presses: deque[Press] = deque()
+        self._held = 0
+        self._mode = "press"
+        self._pace = check_pace(steps_per_second)
+        self._teaching = True
+        self._unpaused = threading.Event()
+        self._unpaused.set()
+        self._closed = False
+        self._frame: Frame | None = None
+        self._log: list[Press] = []  # every signal, for the session record (taken with take_log)
+        self.frame_latencies: deque[float] = deque(maxlen=10_000)  # seconds from publish to shown on a page
+
+    # ------------------------------------------------------------------ the person's side
+
+    def press(self, value: int, client: str = "") -> Press:
+        """A press (+1 / -1) now. In toggle mode it sets the held value instead (see :meth:`toggle`)."""
+        if self.mode == "toggle":
+            return self.toggle(value, client)
+        value = check_value(value, allow_clear=False)
+        with self._lock:
+            press = Press(self.clock(), value, "press", client)
+            if self._teaching:
+                self._presses.append(press)
+                self._log.append(press)
+        return press
+
+    def toggle(self, value: int, client: str = "") -> Press:
+        """Hold ``value`` (+1 / -1) from now on every step, or clear it (0)."""
+        value = check_value(value, allow_clear=True)
+        with self._lock:
+            press = Press(self.clock(), value, "toggle", client)
+            if self._teaching:
+                self._held = value
+                self._log.append(press)
+        return press
+
+    def set_mode(self, mode: str) -> None:
+        """``"press"`` (one signal per key press) or ``"toggle"`` (the last value is held); switching clears the held value."""
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        with self._lock:
+            if mode != self._mode:
+                self._mode = mode
+                if self._held != 0:
+                    self._held = 0
+                    self._log.append(Press(self.clock(), 0, "toggle"))
+
+    def set_pace(self, steps_per_second: float) -> None:
+        self._pace = check_pace(steps_per_second)
+
+    def pause(self) -> None:
+        self._unpaused.clear()
+
+    def resume(self) -> None:
+        self._unpaused.set()
+
+    def stop_teaching(self) -> None:
+        """The person stops: from now on the learner hears silence and trains on the reward alone."""
+        with self._lock:
+            self._teaching = False
+            self._presses.clear()
+            self._held = 0
+        self.resume()
+
+    def close(self) -> None:
+        """The session ends: nothing blocks on the source any more."""
+        self._closed = True
+        self.resume()
+
+    # ------------------------------------------------------------------ the learner's side
+
+    @property
+    def mode(self) -> str:
+        return self._mode
+
+    @property
+    def held(self) -> int:
+        """The value held in toggle mode (0: none)."""
+        return self._held
+
+    @property
+    def pace(self) -> float:
+        return self._pace
+
+    @property
+    def teaching(self) -> bool:
+        return self._teaching
+
+    @property
+    def paused(self) -> bool:
+        return not self._unpaused.is_set()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def wait_while_paused(self) -> None:
+        """Block while the session is paused (returns at once otherwise, or once closed)."""
+        while not self._unpaused.wait(timeout=0.2):
+            if self._closed:
+                return
+
+    def take_presses(self) -> list[Press]:
+        """The presses that arrived since the last call, oldest first."""
+        with self._lock:
+            presses = list(self._presses)
+            self._presses.clear()
+        return presses
+
+    def take_log(self) -> list[Press]:
+        """Every signal (presses, toggles, clears) since the last call, for the session record."""
+        with self._lock:
+            log, self._log = self._log, []
+        return log
+
+    # ------------------------------------------------------------------ the page's side
+
+    def publish(self, data: bytes, status: dict[str, Any]) -> Frame:
+        """Make ``data`` (an encoded frame) and ``status`` the latest the page shows."""
+        with self._lock:
+            seq = self._frame.seq + 1 if self._frame is not None else 0
+            self._frame = Frame(data, seq, self.clock(), dict(status))
+            return self._frame
+
+    def latest(self) -> Frame | None:
+        return self._frame
+
+    def frame_shown(self, seq: int) -> None:
+        """A page reports that it displayed frame ``seq``: its latency is recorded (for the current frame only)."""
+        frame = self._frame
+        if frame is not None and frame.seq == seq:
+            self.frame_latencies.append(self.clock() - frame.published_at)
+
+    def controls(self) -> dict[str, Any]:
+        """The state of the controls, for the page."""
+        return {
+            "mode": self._mode,
+            "held": self._held,
+            "steps_per_second": self._pace,
+            "paused": self.paused,
+            "teaching": self._teaching,
+        }

@@ -1,0 +1,415 @@
+"""A person as a teacher: the credit rule in wall time, toggle, pace, recording, replay, the page's server."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+
+from sb3_cair import CAIR
+from sb3_cair.human import FeedbackSource, HumanTeacher, ReplayTeacher, SessionRecorder, add_session_feedback, load_session
+from sb3_cair.human.server import TeachingServer
+
+TINY = dict(net_arch=[16, 16])
+
+
+class Ticker(gym.Env):
+    """obs = [transitions since the seeded reset / 1000, step in episode / 100]; 12-step episodes; frames 24x32."""
+
+    metadata = {"render_modes": ("rgb_array",), "render_fps": 10}  # noqa: RUF012  (Gymnasium's attribute)
+    observation_space = gym.spaces.Box(-10.0, 10.0, (2,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def __init__(self, render_mode: str | None = "rgb_array"):
+        self.render_mode = render_mode
+        self.total = 0
+        self.t = 0
+
+    def _obs(self) -> np.ndarray:
+        return np.array([self.total / 1000.0, self.t / 100.0], np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.total = 0
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action):
+        self.total += 1
+        self.t += 1
+        return self._obs(), float(-abs(action[0])), False, self.t >= 12, {}
+
+    def render(self):
+        return np.full((24, 32, 3), self.total % 256, np.uint8)
+
+
+class FakeClock:
+    """A clock that only moves when the pacing sleeps (or a test says so)."""
+
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+    def sleep(self, seconds: float) -> None:
+        self.t += seconds
+
+
+def transition_of(obs_row: np.ndarray) -> int:
+    """The transition whose starting observation is ``obs_row`` is number total + 1."""
+    return round(float(obs_row[0]) * 1000) + 1
+
+
+def expected_credit(session, press_time: float, window=(0.1, 0.8)) -> dict[int, float]:
+    """Independent of the teacher's code: every frame shown (resets included) from the recorded times, each on
+    screen until the next one (or the press), overlapped with [t - hi, t - lo] by interval arithmetic."""
+    frames = session.frames  # in the order shown (as the file lists them)
+    lo, hi = window
+    credit: dict[int, float] = {}
+    for i, (start, transition) in enumerate(frames):
+        if start > press_time:
+            break
+        end = min(frames[i + 1][0], press_time) if i + 1 < len(frames) else press_time
+        overlap = max(0.0, min(end, press_time - lo) - max(start, press_time - hi))
+        if overlap / (hi - lo) > 1e-6 and transition is not None:
+            credit[transition] = overlap / (hi - lo)
+    return credit
+
+
+class ScriptedPerson(gym.Wrapper):
+    """Inside the HumanTeacher: presses the source's buttons at given transitions (the time is the source clock's)."""
+
+    def __init__(self, env, source, script: dict[int, tuple[str, int]]):
+        super().__init__(env)
+        self.source, self.script, self.n = source, script, 0
+
+    def step(self, action):
+        self.n += 1
+        if self.n in self.script:
+            kind, value = self.script[self.n]
+            {"press": self.source.press, "toggle": self.source.toggle, "mode": self.source.set_mode}[kind](value)
+        return self.env.step(action)
+
+
+def scripted_session(tmp_path, script, steps=60, seed=0, name="session.jsonl"):
+    clock = FakeClock()
+    source = FeedbackSource(steps_per_second=10, clock=clock)
+    recorder = SessionRecorder(tmp_path / name, clock_start=clock(), env_id="Ticker")
+    env = HumanTeacher(ScriptedPerson(Ticker(), source, script), source, recorder=recorder, sleep=clock.sleep)
+    model = CAIR("MlpPolicy", env, learning_starts=20, batch_size=8, policy_kwargs=TINY, seed=seed)
+    model.learn(steps)
+    recorder.close()
+    return model, load_session(tmp_path / name), env
+
+
+SCRIPT = {5: ("press", 1), 9: ("press", -1), 10: ("press", 1), 14: ("press", 1), 30: ("mode", "toggle"),
+          31: ("toggle", 1), 36: ("toggle", -1), 40: ("toggle", 0), 41: ("mode", "press"), 50: ("press", -1)}  # fmt: skip
+
+
+def test_presses_are_credited_to_the_frames_shown_in_the_window(tmp_path):
+    model, session, _ = scripted_session(tmp_path, SCRIPT)
+    got: dict[tuple[int, int], int] = {}
+    n = model.teach_buffer.size()
+    for row, reward in zip(model.teach_buffer.observations[:n, 0], model.teach_buffer.rewards[:n, 0], strict=True):
+        key = (transition_of(row), int(reward))
+        got[key] = got.get(key, 0) + 1
+    expected: dict[tuple[int, int], int] = {}
+    for step in session.feedback_steps:
+        if step["press_time"] is None:  # toggle: the held value on the step itself
+            assert step["steps_ago"] == [0] and step["weights"] == [1.0]
+            credited = {step["step"]: 1.0}
+        else:
+            credited = expected_credit(session, step["press_time"])
+            recorded = {step["step"] - d: w for d, w in zip(step["steps_ago"], step["weights"], strict=True)}
+            assert recorded.keys() == credited.keys()
+            np.testing.assert_allclose(
+                [recorded[k] for k in sorted(recorded)], [credited[k] for k in sorted(credited)], atol=1e-6
+            )
+        for transition in credited:
+            key = (transition, step["feedback"])
+            expected[key] = expected.get(key, 0) + 1
+    assert got == expected
+    toggled = [s["step"] for s in session.feedback_steps if s["press_time"] is None]
+    assert toggled == list(range(31, 40))  # held from the press at 31 until the clear at 40 (-1 from 36 on)
+    assert [session.steps[k]["feedback"] for k in toggled] == [1] * 5 + [-1] * 4
+    # At 10 steps a second a press credits the frames shown 0.1-0.8 s before it, 1/7 each; the press during step 5
+    # (0.4 s in) finds only frames 1-3 in its window (the rest of the window is before the session).
+    press_5, press_9 = [s for s in session.feedback_steps if s["press_time"] is not None][:2]
+    assert press_5["step"] == 5 and press_5["steps_ago"] == [4, 3, 2]
+    assert press_9["step"] == 9 and press_9["steps_ago"] == [8, 7, 6, 5, 4, 3, 2]
+    np.testing.assert_allclose(press_9["weights"], [1 / 7] * 7)
+
+
+def test_presses_faster_than_steps_wait_their_turn(tmp_path):
+    script = {20: ("press", 1), 21: ("press", -1)}
+    _, session, _ = scripted_session(tmp_path, script, steps=30)
+    clock_source = session.steps  # the second press arrives during step 21 and is delivered there, not lost
+    fed = [(s["step"], s["feedback"]) for s in session.feedback_steps]
+    assert fed == [(20, 1), (21, -1)] and len(session.presses) == 2
+    assert clock_source[21]["press_time"] > clock_source[20]["press_time"]
+
+
+def test_same_step_presses_are_delivered_on_consecutive_steps(tmp_path):
+    clock = FakeClock()
+    source = FeedbackSource(clock=clock)
+    env = HumanTeacher(Ticker(), source, sleep=clock.sleep)
+    env.reset(seed=0)
+    for _ in range(10):
+        env.step(np.zeros(1, np.float32))
+    source.press(1)
+    source.press(-1)
+    values = [env.step(np.zeros(1, np.float32))[4]["feedback"] for _ in range(3)]
+    assert values == [1, -1, 0]
+
+
+def test_replayed_session_reproduces_teach_buffer_and_parameters(tmp_path):
+    model, _, _ = scripted_session(tmp_path, SCRIPT, steps=60, seed=3)
+    replay = CAIR("MlpPolicy", ReplayTeacher(Ticker(render_mode=None), tmp_path / "session.jsonl"), learning_starts=20,
+                  batch_size=8, policy_kwargs=TINY, seed=3)  # fmt: skip
+    replay.learn(60)
+    n = model.teach_buffer.size()
+    assert n > 20 and replay.teach_buffer.size() == n
+    for name in ("observations", "actions", "rewards", "next_observations"):
+        np.testing.assert_array_equal(getattr(replay.teach_buffer, name)[:n], getattr(model.teach_buffer, name)[:n])
+    for a, b in zip(model.policy.parameters(), replay.policy.parameters(), strict=True):
+        assert th.equal(a, b)
+
+
+def test_replay_warns_when_the_run_diverges(tmp_path):
+    scripted_session(tmp_path, SCRIPT, steps=30, seed=0)
+    other = CAIR(
+        "MlpPolicy", ReplayTeacher(Ticker(None), tmp_path / "session.jsonl"), learning_starts=5, policy_kwargs=TINY, seed=9
+    )
+    with pytest.warns(UserWarning, match="diverged"):
+        other.learn(30)
+
+
+def test_a_session_seeds_a_new_models_teach_buffer(tmp_path):
+    model, session, _ = scripted_session(tmp_path, SCRIPT, steps=60)
+    fresh = CAIR("MlpPolicy", Ticker(None), policy_kwargs=TINY)
+    added = add_session_feedback(fresh, session)
+    n = model.teach_buffer.size()
+    assert added == n == fresh.teach_buffer.size()
+
+    def key(buffer):
+        return sorted(
+            zip(map(tuple, buffer.observations[:n, 0]), map(tuple, buffer.actions[:n, 0]), buffer.rewards[:n, 0], strict=True)
+        )
+
+    assert key(fresh.teach_buffer) == key(model.teach_buffer)
+
+
+def test_stop_teaching_silences_the_teacher_and_training_goes_on(tmp_path):
+    script = {5: ("press", 1), 20: ("press", 1)}
+    clock = FakeClock()
+    source = FeedbackSource(clock=clock)
+    env = HumanTeacher(ScriptedPerson(Ticker(), source, script), source, sleep=clock.sleep)
+    model = CAIR("MlpPolicy", env, learning_starts=5, batch_size=4, policy_kwargs=TINY)
+    model.learn(10)
+    before = model.teach_buffer.size()
+    source.stop_teaching()
+    model.learn(20, reset_num_timesteps=False)
+    assert before > 0 and model.teach_buffer.size() == before and model.replay_buffer.size() == 30
+
+
+def test_pace_and_pause(tmp_path):
+    source = FeedbackSource(steps_per_second=25)
+    env = HumanTeacher(Ticker(), source)
+    env.reset(seed=0)
+    start = time.monotonic()
+    for _ in range(25):
+        env.step(np.zeros(1, np.float32))
+    elapsed = time.monotonic() - start
+    assert 0.9 < elapsed < 2.0 and 20 < env.achieved_pace <= 26  # 24 waits of 1/25 s
+    source.pause()
+    threading.Timer(0.5, source.resume).start()
+    start = time.monotonic()
+    env.step(np.zeros(1, np.float32))
+    assert time.monotonic() - start >= 0.45
+    with pytest.raises(ValueError, match="steps_per_second"):
+        source.set_pace(1000)
+
+
+def test_bad_setup_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="render_mode='rgb_array'"):
+        HumanTeacher(Ticker(render_mode=None), FeedbackSource())
+    with pytest.raises(ValueError, match="window"):
+        HumanTeacher(Ticker(), FeedbackSource(), window=(0.8, 0.1))
+    source = FeedbackSource()
+    for bad in (2, 0, "good", True, 1.5):
+        with pytest.raises(ValueError, match="feedback value"):
+            source.press(bad)
+    with pytest.raises(ValueError, match="mode"):
+        source.set_mode("hold")
+    (tmp_path / "exists.jsonl").write_text("")
+    with pytest.raises(ValueError, match="never overwritten"):
+        SessionRecorder(tmp_path / "exists.jsonl")
+
+
+@pytest.mark.parametrize(
+    "content, match",
+    [
+        ("not json\n", "not JSON"),
+        ('{"type": "step"}\n', "starts with its 'session' line"),
+        ('{"type": "session", "format": 99}\n', "format 99"),
+        ('{"type": "session", "format": 1}\n{"type": "step", "step": 1, "feedback": 5}\n', "malformed step"),
+        ('{"type": "session", "format": 1}\n{"type": "laugh"}\n', "unknown record type"),
+        ("", "empty"),
+    ],
+)
+def test_bad_session_files(tmp_path, content, match):
+    (tmp_path / "bad.jsonl").write_text(content)
+    with pytest.raises(ValueError, match=match):
+        load_session(tmp_path / "bad.jsonl")
+    with pytest.raises(ValueError, match="no session file"):
+        load_session(tmp_path / "missing.jsonl")
+
+
+# ------------------------------------------------------------------ the server, without a browser
+
+
+def test_server_rejects_bad_messages_and_training_is_unharmed():
+    source = FeedbackSource()
+    server = TeachingServer(source)
+    for text, why in [
+        ("not json", "not JSON"),
+        ("[1, 2]", "not a JSON object"),
+        ('{"type": "dance"}', "unknown type"),
+        ('{"type": "feedback", "value": 2}', "feedback value"),
+        ('{"type": "feedback", "value": "good"}', "feedback value"),
+        ('{"type": "pace", "steps_per_second": -3}', "steps_per_second"),
+        ('{"type": "mode", "mode": 7}', "mode"),
+        ('{"type": "shown", "seq": "x"}', "seq"),
+    ]:
+        reply = server.handle(text, "test")
+        assert reply is not None and reply["type"] == "error" and why in reply["message"], (text, reply)
+    assert server.handle(None, "test", binary=True)["type"] == "error"
+    assert len(server.rejected) == 9 and source.take_presses() == []
+    assert server.handle('{"type": "feedback", "value": 1}', "test") is None and len(source.take_presses()) == 1
+
+
+def test_remote_listening_needs_the_flag_and_a_token():
+    with pytest.raises(ValueError, match="allow_remote"):
+        TeachingServer(FeedbackSource(), host="0.0.0.0")
+    server = TeachingServer(FeedbackSource(), host="0.0.0.0", allow_remote=True)
+    assert server.token and f"token={server.token}" in server.url
+
+
+def _websocket_session(server_url: str, token: str | None = None):
+    from websockets.sync.client import connect
+
+    address = server_url.replace("http://", "ws://").split("?")[0] + "ws" + (f"?token={token}" if token else "")
+    return connect(address, open_timeout=5)
+
+
+def test_websocket_clients_token_disconnects_and_two_pages(tmp_path):
+    from urllib.error import HTTPError
+    from urllib.request import urlopen
+
+    from websockets.exceptions import InvalidStatus
+
+    source = FeedbackSource(steps_per_second=30)
+    server = TeachingServer(source, token="s3cret")
+    url = server.start()
+    env = HumanTeacher(Ticker(), source)
+    stop = threading.Event()
+
+    def train() -> None:
+        env.reset(seed=0)
+        while not stop.is_set():
+            env.step(np.zeros(1, np.float32))
+
+    worker = threading.Thread(target=train, daemon=True)
+    worker.start()
+    try:
+        with pytest.raises(HTTPError) as page_error:
+            urlopen(url.split("?")[0], timeout=5)
+        assert page_error.value.code == 403
+        assert "teach the robot" in urlopen(url, timeout=5).read().decode()
+        with pytest.raises((InvalidStatus, Exception)), _websocket_session(url, "wrong") as ws:
+            ws.recv(timeout=2)
+        assert any("wrong token" in why for why in server.rejected)
+        first, second = _websocket_session(url, "s3cret").__enter__(), _websocket_session(url, "s3cret").__enter__()
+        for ws in (first, second):  # both pages get frames: a status line, then the JPEG
+            status = json.loads(ws.recv(timeout=5))
+            assert status["type"] == "frame" and isinstance(ws.recv(timeout=5), bytes)
+        first.send(json.dumps({"type": "feedback", "value": 1}))
+        second.send(json.dumps({"type": "feedback", "value": -1}))
+        first.send("garbage")
+        time.sleep(0.3)
+        first.send(json.dumps({"type": "mode", "mode": "toggle"}))
+        first.send(json.dumps({"type": "toggle", "value": 1}))
+        time.sleep(0.3)
+        assert source.held == 1
+        first.close()  # a page that leaves mid-episode
+        time.sleep(0.2)
+        assert source.held == 1  # the other page still watches
+        second.close()
+        time.sleep(0.5)
+        assert source.held == 0  # nobody watches: the held value is cleared
+        assert worker.is_alive() and env.transitions > 10  # training went on throughout
+        assert any("not JSON" in why for why in server.rejected)
+        assert env.feedback_given >= 2
+    finally:
+        stop.set()
+        worker.join(timeout=5)
+        server.stop()
+
+
+# ------------------------------------------------------------------ the commands
+
+
+@pytest.mark.expensive
+def test_teach_command_trains_live_and_saves_model_session_and_summary(tmp_path):
+    import subprocess
+    import sys
+
+    args = [sys.executable, "-m", "sb3_cair.teach", "--env", "RobotPushMulti-v0", "-n", "120", "--steps-per-second", "30",
+            "--port", "0", "--seed", "1", "--out", str(tmp_path), "-params", "learning_starts:50", "batch_size:32",
+            "policy_kwargs:dict(net_arch=[16, 16])"]  # fmt: skip
+    process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert process.stdout is not None
+    first = process.stdout.readline()
+    assert first.startswith("Teach at http://127.0.0.1:"), first
+    url = first.split()[2]
+    with _websocket_session(url) as ws:
+        while json.loads(ws.recv(timeout=20))["step"] < 20:  # frames (a status line, then the image) of the run
+            ws.recv(timeout=20)
+        for value in (1, -1):
+            ws.send(json.dumps({"type": "feedback", "value": value}))
+            time.sleep(0.3)
+        ws.send("this is not JSON")
+    output = process.communicate(timeout=240)[0]
+    assert process.returncode == 0, output
+    (run_dir,) = tmp_path.iterdir()
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["steps"] == 120 and summary["presses"] == 2 and summary["feedback_steps"] == 2, summary
+    assert summary["presses_about_no_transition"] == 0
+    assert (run_dir / "model.zip").exists() and (run_dir / "summary.png").stat().st_size > 1000
+    session = load_session(run_dir / "session.jsonl")
+    assert len(session.steps) == 120 and [p["value"] for p in session.presses] == [1, -1]
+    model = CAIR.load(run_dir / "model")
+    assert model.num_timesteps == 120
+
+
+@pytest.mark.expensive
+def test_record_video_writes_a_video_of_a_trained_agent(tmp_path):
+    import subprocess
+    import sys
+
+    train = [sys.executable, "-m", "sb3_cair.train", "--algo", "cair", "--env", "RobotPushMulti-v0", "-n", "200", "-f",
+             "logs", "-params", "learning_starts:100", "batch_size:32", "policy_kwargs:dict(net_arch=[16, 16])"]  # fmt: skip
+    subprocess.run(train, cwd=tmp_path, check=True, capture_output=True, timeout=300)
+    record = [sys.executable, "-m", "sb3_cair.record_video", "--algo", "cair", "--env", "RobotPushMulti-v0", "-f", "logs",
+              "-n", "50", "-o", "videos"]  # fmt: skip
+    result = subprocess.run(record, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    (video,) = (tmp_path / "videos").glob("*.mp4")
+    assert video.stat().st_size > 5000
