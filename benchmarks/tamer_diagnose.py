@@ -1,0 +1,117 @@
+"""
+What the DQN-TAMER and Deep TAMER cells' feedback model learned: for each finished cell of the ``tamer`` profile,
+its final model's ``H`` and its greedy actions on the states of the discrete expert's own rollouts (episodes seeded
+1000-1019, which no cell trained on), scored against the discrete expert (the perfect oracle's rule: +1 iff the
+action is the expert's). Chance is 1/17 for a uniform choice; the expert takes "stay" (action 0) on about half of
+these states (once the ball is at a goal).
+
+    python benchmarks/tamer_diagnose.py benchmarks/results/quick --out benchmarks/results/tamer/diagnose.json
+
+Needs the cells' models (``logs/*/*/<env>.zip``, not committed). With ``--fit-check``, also whether ``H`` can learn
+the oracle's rule from the best data a teacher can give here: DQN-TAMER with uniformly random actions (epsilon 1, Q
+never trained) and the oracle on every step, ``--fit-steps`` steps, H's agreement with the expert every 1,000 steps,
+for each ``--fit-lr``:
+
+    python benchmarks/tamer_diagnose.py benchmarks/results/quick --fit-check --fit-lr 1e-4 1e-3
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from _common import write_result
+
+import sb3_cair  # noqa: F401  (registers the tasks)
+from sb3_cair import DQNTAMER, DeepTAMER
+from sb3_cair.envs import DiscreteRobotPushMultiExpert
+
+ROWS = {"dqn-tamer": DQNTAMER, "dqn-tamer-superhuman": DQNTAMER, "dqn-tamer-pg": DQNTAMER, "deep-tamer": DeepTAMER}
+
+
+def expert_states(episodes: int, first_seed: int) -> tuple[np.ndarray, np.ndarray]:
+    env = gym.make("RobotPushMultiDiscrete-v0")
+    expert = DiscreteRobotPushMultiExpert(env)
+    states, actions = [], []
+    for seed in range(first_seed, first_seed + episodes):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            action = int(expert(obs))
+            states.append(obs)
+            actions.append(action)
+            obs, _, terminated, truncated, _ = env.step(action)
+            done = terminated or truncated
+    return np.asarray(states, dtype=np.float32), np.asarray(actions)
+
+
+def fit_check(states: np.ndarray, actions: np.ndarray, steps: int, lr: float) -> list[dict]:
+    from sb3_cair.teachers import DiscreteOracleTeacher
+
+    env = DiscreteOracleTeacher(gym.make("RobotPushMultiDiscrete-v0"))
+    model = DQNTAMER("MlpPolicy", env, h_learning_rate=lr, learning_starts=10**9, exploration_initial_eps=1.0,
+                     exploration_final_eps=1.0, policy_kwargs=dict(net_arch=[256, 256]), seed=0)  # fmt: skip
+    curve = []
+    for _ in range(steps // 1000):
+        model.learn(1000, reset_num_timesteps=False)
+        h = model.feedback_model(states)
+        n = model.h_buffer.size()
+        curve.append({
+            "steps": int(model.num_timesteps),
+            "h_argmax_is_expert": float(np.mean(h.argmax(axis=1) == actions)),
+            "approved_share_of_labels": float(np.mean(model.h_buffer.rewards[:n] > 0)),
+        })  # fmt: skip
+        print("fit check", lr, curve[-1], flush=True)
+    return curve
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("results", help="the folder holding the rpm/<row>/seed_<n> cells, e.g. benchmarks/results/quick")
+    parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument("--first-seed", type=int, default=1000)
+    parser.add_argument("--out", default="benchmarks/results/tamer/diagnose.json")
+    parser.add_argument("--fit-check", action="store_true")
+    parser.add_argument("--fit-steps", type=int, default=6000)
+    parser.add_argument("--fit-lr", type=float, nargs="+", default=[1e-4, 1e-3])
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    states, actions = expert_states(args.episodes, args.first_seed)
+    rows: dict[str, dict] = {}
+    for row, cls in ROWS.items():
+        for path in sorted(glob.glob(str(Path(args.results) / "rpm" / row / "seed_*" / "logs" / "*" / "*" / "*.zip"))):
+            if Path(path).name != "RobotPushMultiDiscrete-v0.zip":
+                continue
+            seed = Path(path).parts[-5]
+            model = cls.load(path, buffer_size=1, h_buffer_size=1)
+            h = model.feedback_model(states)
+            acted = model.predict(states, deterministic=True)[0]
+            rows[f"{row}/{seed}"] = {
+                "h_argmax_is_expert": float(np.mean(h.argmax(axis=1) == actions)),
+                "acted_is_expert": float(np.mean(acted == actions)),
+                "h_of_expert_action_mean": float(h[np.arange(len(actions)), actions].mean()),
+                "h_of_other_actions_mean": float(
+                    (h.sum(axis=1) - h[np.arange(len(actions)), actions]).mean() / (h.shape[1] - 1)
+                ),
+                "alpha_h_at_end": model.alpha_h,
+            }
+            print(row, seed, rows[f"{row}/{seed}"], flush=True)
+    fit = {f"{lr:g}": fit_check(states, actions, args.fit_steps, lr) for lr in args.fit_lr} if args.fit_check else {}
+    fit_flags = f" --fit-check --fit-steps {args.fit_steps} --fit-lr {' '.join(f'{lr:g}' for lr in args.fit_lr)}"
+    result = {
+        "command": f"python benchmarks/tamer_diagnose.py {args.results} --episodes {args.episodes} --first-seed "
+        f"{args.first_seed} --out {args.out}" + (fit_flags if args.fit_check else ""),
+        "states": len(states),
+        "expert_action_shares": (np.bincount(actions, minlength=17) / len(actions)).round(3).tolist(),
+        "rows": rows,
+        "fit_check": fit,
+    }
+    write_result(args.out, result, ["rows"])
+
+
+if __name__ == "__main__":
+    main()
