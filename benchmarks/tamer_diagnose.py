@@ -13,6 +13,10 @@ never trained) and the oracle on every step, ``--fit-steps`` steps, H's agreemen
 for each ``--fit-lr``:
 
     python benchmarks/tamer_diagnose.py benchmarks/results/quick --fit-check --fit-lr 1e-4 1e-3
+
+With ``--offline-check``, the same data collected for 20,000 steps (the feedback buffer keeps the last 10,000
+labels), then H fitted to it offline for ``--offline-epochs`` epochs (batches of 256, Adam 1e-3): whether more
+gradient steps on those labels would do.
 """
 
 from __future__ import annotations
@@ -69,6 +73,44 @@ def fit_check(states: np.ndarray, actions: np.ndarray, steps: int, lr: float) ->
     return curve
 
 
+def offline_check(states: np.ndarray, actions: np.ndarray, epochs: int) -> list[dict]:
+    from sb3_cair.teachers import DiscreteOracleTeacher
+
+    env = DiscreteOracleTeacher(gym.make("RobotPushMultiDiscrete-v0"))
+    model = DQNTAMER("MlpPolicy", env, learning_starts=10**9, exploration_initial_eps=1.0, exploration_final_eps=1.0,
+                     h_train_freq=10**6, policy_kwargs=dict(net_arch=[256, 256]), seed=0)  # fmt: skip
+    model.learn(20_000)
+    n = model.h_buffer.size()
+    obs = torch.as_tensor(model.h_buffer.observations[:n, 0])
+    act = torch.as_tensor(model.h_buffer.actions[:n, 0]).long().reshape(-1, 1)
+    target = torch.as_tensor(model.h_buffer.rewards[:n, 0])
+    optimizer = torch.optim.Adam(model.h_net.parameters(), lr=1e-3)
+    curve = []
+    for epoch in range(1, epochs + 1):
+        order = torch.randperm(n)
+        losses = []
+        for start in range(0, n, 256):
+            batch = order[start : start + 256]
+            loss = ((torch.gather(model.h_net(obs[batch]), 1, act[batch]).flatten() - target[batch]) ** 2).mean()
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            losses.append(float(loss.detach()))
+        if epoch % 10 == 0:
+            with torch.no_grad():
+                best = model.h_net(torch.as_tensor(states)).numpy().argmax(axis=1)
+            curve.append({
+                "epoch": epoch,
+                "training_loss": float(np.mean(losses)),
+                "h_argmax_is_expert": float(np.mean(best == actions)),
+                "h_argmax_is_expert_where_expert_moves": float(np.mean((best == actions)[actions != 0])),
+                "labels": int(n),
+                "approved_share_of_labels": float(np.mean(target.numpy() > 0)),
+            })  # fmt: skip
+            print("offline check", curve[-1], flush=True)
+    return curve
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", help="the folder holding the rpm/<row>/seed_<n> cells, e.g. benchmarks/results/quick")
@@ -78,6 +120,8 @@ def main() -> None:
     parser.add_argument("--fit-check", action="store_true")
     parser.add_argument("--fit-steps", type=int, default=6000)
     parser.add_argument("--fit-lr", type=float, nargs="+", default=[1e-4, 1e-3])
+    parser.add_argument("--offline-check", action="store_true")
+    parser.add_argument("--offline-epochs", type=int, default=60)
     args = parser.parse_args()
     torch.set_num_threads(1)
     states, actions = expert_states(args.episodes, args.first_seed)
@@ -101,14 +145,19 @@ def main() -> None:
             }
             print(row, seed, rows[f"{row}/{seed}"], flush=True)
     fit = {f"{lr:g}": fit_check(states, actions, args.fit_steps, lr) for lr in args.fit_lr} if args.fit_check else {}
+    offline = offline_check(states, actions, args.offline_epochs) if args.offline_check else []
     fit_flags = f" --fit-check --fit-steps {args.fit_steps} --fit-lr {' '.join(f'{lr:g}' for lr in args.fit_lr)}"
+    fit_flags = (fit_flags if args.fit_check else "") + (
+        f" --offline-check --offline-epochs {args.offline_epochs}" if args.offline_check else ""
+    )
     result = {
         "command": f"python benchmarks/tamer_diagnose.py {args.results} --episodes {args.episodes} --first-seed "
-        f"{args.first_seed} --out {args.out}" + (fit_flags if args.fit_check else ""),
+        f"{args.first_seed} --out {args.out}" + fit_flags,
         "states": len(states),
         "expert_action_shares": (np.bincount(actions, minlength=17) / len(actions)).round(3).tolist(),
         "rows": rows,
         "fit_check": fit,
+        "offline_check": offline,
     }
     write_result(args.out, result, ["rows"])
 
