@@ -134,7 +134,8 @@ class HumanTeacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 terminated=bool(terminated),
                 truncated=bool(truncated),
             )
-            for signal in self.source.take_log():
+        for signal in self.source.take_log():  # taken every step, so it never grows without a recorder
+            if self.recorder is not None:
                 self.recorder.press(signal, step=self.transitions, episode=self.episode)
         self._last_obs = obs
         return obs, reward, terminated, truncated, info
