@@ -16,6 +16,7 @@ and adds :attr:`FEEDBACK_STATE` to its ``_excluded_save_params``.
 
 from __future__ import annotations
 
+import abc
 import io
 import pathlib
 import pickle
@@ -102,7 +103,7 @@ def check_feedback_settings(feedback_key: Any, feedback_horizon: Any) -> None:
         raise ValueError(f"feedback_key must be a non-empty string, got {feedback_key!r}.")
 
 
-class FeedbackCollector:
+class FeedbackCollector(abc.ABC):
     """
     Mixin for an SB3 off-policy algorithm that learns from teacher feedback read from each step's ``info``
     (see the module docstring).
@@ -191,11 +192,11 @@ class FeedbackCollector:
             result.append((value, offsets, weights))
         return result
 
+    @abc.abstractmethod
     def _credit(
         self, obs: Any, next_obs: Any, action: np.ndarray, feedback: int, done: Any, info: dict, weight: float
     ) -> None:
         """Store one transition the teacher's ``feedback`` is about (``weight``: its share of that feedback)."""
-        raise NotImplementedError
 
     def _store_transition(
         self,
@@ -324,5 +325,5 @@ class FeedbackCollector:
         self._recent = [deque(r, maxlen=self.feedback_horizon + 1) for r in recent]
         self._history_unknown = False
 
-    def _check_loaded_feedback_buffer(self, buffer: Any, path: Any) -> None:
+    def _check_loaded_feedback_buffer(self, buffer: Any, path: Any) -> None:  # noqa: B027  (an optional hook)
         """Refuse a feedback buffer of the wrong kind (subclasses say which kind they need)."""
