@@ -81,7 +81,7 @@ def convert_cair_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
 
 
 #: The package's algorithms under their zoo names (``--algo``).
-ALGORITHMS: dict[str, type] = {"cair": CAIR, "dqn_tamer": DQNTAMER, "deep_tamer": DeepTAMER}
+ALGORITHMS: dict[str, Any] = {"cair": CAIR, "dqn_tamer": DQNTAMER, "deep_tamer": DeepTAMER}
 
 
 def register_cair() -> None:
@@ -207,32 +207,36 @@ def train(argv: list[str] | None = None) -> None:
     zoo_train_module.train()
 
 
-#: The buffer sizes a model that only acts can load with (the zoo's ``enjoy`` shrinks the replay buffer only for
-#: its own off-policy algorithms): each buffer of the algorithm at one transition.
-_ENJOY_BUFFERS = {"cair": ("buffer_size", "teach_buffer_size"), "dqn_tamer": ("buffer_size", "h_buffer_size")}
-_ENJOY_BUFFERS["deep_tamer"] = _ENJOY_BUFFERS["dqn_tamer"]
-
-
 def _to_enjoy(name: str) -> type:
-    """``ALGORITHMS[name]`` whose ``load`` sets every buffer to one transition unless told otherwise."""
+    """``ALGORITHMS[name]`` whose ``load`` sets both its buffers (the reward learner's and the feedback buffer) to one
+    transition unless told otherwise: the zoo's ``enjoy`` shrinks the replay buffer only for its own off-policy
+    algorithms, and a model that only acts needs neither."""
     algo = ALGORITHMS[name]
+    sizes = ("buffer_size", algo.feedback_buffer_name + "_size")  # teach_buffer_size, h_buffer_size
 
     def load(cls, path, env=None, device="auto", custom_objects=None, print_system_info=False, force_reset=True, **kwargs):  # type: ignore[no-untyped-def]
-        for size in _ENJOY_BUFFERS[name]:
+        for size in sizes:
             kwargs.setdefault(size, 1)
         return algo.load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
 
     return type(algo.__name__, (algo,), {"load": classmethod(load), "__doc__": algo.__doc__})
 
 
-def enjoy(argv: list[str] | None = None) -> None:
-    """The zoo's ``enjoy`` with CAIR registered (it reads the hyperparameters saved with the run)."""
+def _register_to_act(argv: list[str] | None) -> None:
+    """For the zoo's scripts that only act (enjoy, record_video): the package's algorithms with one-transition
+    buffers in the zoo's table, and ``sys.argv`` set to ``argv``."""
     register_cair()
     from rl_zoo3 import utils
-    from rl_zoo3.enjoy import enjoy as zoo_enjoy
 
     utils.ALGOS.update({name: _to_enjoy(name) for name in ALGORITHMS})
     sys.argv = [sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
+
+
+def enjoy(argv: list[str] | None = None) -> None:
+    """The zoo's ``enjoy`` with CAIR registered (it reads the hyperparameters saved with the run)."""
+    from rl_zoo3.enjoy import enjoy as zoo_enjoy
+
+    _register_to_act(argv)
     zoo_enjoy()
 
 
@@ -241,9 +245,5 @@ def record_video(argv: list[str] | None = None) -> None:
     import runpy
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    register_cair()
-    from rl_zoo3 import utils
-
-    utils.ALGOS.update({name: _to_enjoy(name) for name in ALGORITHMS})
-    sys.argv = [sys.argv[0], *(sys.argv[1:] if argv is None else argv)]
+    _register_to_act(argv)
     runpy.run_module("rl_zoo3.record_video", run_name="__main__", alter_sys=False)
