@@ -145,12 +145,8 @@ class DQNTAMER(FeedbackCollector, DQN):
                     f"{key}={value!r} and policy_kwargs[{key!r}]={policy_kwargs[key]!r} disagree: give {key} once, "
                     f"as {name}'s own argument ({name}(..., {key}={policy_kwargs[key]!r}))."
                 )
-        alpha_q, alpha_h = validate_alpha("alpha_q", alpha_q), validate_alpha("alpha_h", alpha_h)
-        if alpha_q == 0.0 and alpha_h == 0.0:
-            raise ValueError("alpha_q and alpha_h are both 0: the action rule alpha_q * Q + alpha_h * H would be empty.")
-        policy_kwargs.update(
-            alpha_q=alpha_q, alpha_h=alpha_h, h_learning_rate=_positive_float("h_learning_rate", h_learning_rate)
-        )
+        # TAMERPolicy checks them (a finite weight >= 0, not both 0; a positive learning rate) when it is built.
+        policy_kwargs.update(alpha_q=alpha_q, alpha_h=alpha_h, h_learning_rate=h_learning_rate)
         decay = validate_alpha("alpha_h_decay", alpha_h_decay)
         if not 0.0 < decay <= 1.0:
             raise ValueError(f"alpha_h_decay must be in (0, 1] (1: alpha_h stays as it is), got {alpha_h_decay!r}.")
