@@ -2,7 +2,7 @@
 Turn a results folder written by ``benchmarks/run.py`` into a report: learning curves per task against env
 steps and against wall-clock (mean over seeds with 95% stratified-bootstrap confidence bands, rliable), tables
 (RPM: env steps and wall-clock to 50% success, success at checkpoints; BW: return at checkpoints), and the
-command, seeds, versions, CPU and thread settings.
+command, seeds, versions, CPU and thread settings, and what the cells cost (minutes per cell, CPU-hours).
 
     python benchmarks/summarize.py benchmarks/results/quick            # writes report.md and PNGs there
 
@@ -47,6 +47,7 @@ class Run:
     command: list[str]
     code: str  # the sb3-cair commit the cell ran ("not recorded" for cells from before run.py kept it)
     finished: str
+    budget: int  # env steps the cell trained for
 
 
 def _wall_clock(run_dir: Path, steps: np.ndarray) -> np.ndarray:
@@ -75,7 +76,8 @@ def load_runs(results: Path) -> list[Run]:
         runs.append(
             Run(task, record["row"]["name"], record["seed"], steps, values, data["results"].mean(axis=1),
                 _wall_clock(evaluations.parent, steps), record["wall_seconds"], record["command"],
-                record.get("code", "not recorded"), record.get("finished", "?"))
+                record.get("code", "not recorded"), record.get("finished", "?"),
+                record.get("budget", {}).get("steps", int(steps[-1])))
         )  # fmt: skip
     return runs
 
@@ -267,14 +269,42 @@ def aggregate_lines(task: str, rows: dict[str, list[Run]], reps: int = 5000) -> 
     return lines
 
 
+def cost_lines(runs: list[Run]) -> list[str]:
+    """
+    What the profile cost: per row, each cell's wall-clock (one process on one core, evaluations included) and its
+    training speed, and the CPU-hours of every finished cell, those left out of the tables included.
+    """
+    lines = [
+        "| row | cells | minutes per cell: mean (min-max) | env steps per second | CPU-hours |",
+        "|---|---|---|---|---|",
+    ]
+    by_row: dict[str, list[Run]] = {}
+    for run in runs:
+        by_row.setdefault(f"{run.task}/{run.row}", []).append(run)
+    for name, rs in sorted(by_row.items()):
+        minutes = np.array([r.wall_total for r in rs]) / 60
+        speed = np.mean([r.budget / r.wall_total for r in rs])
+        lines.append(
+            f"| {name} | {len(rs)} | {minutes.mean():.1f} ({minutes.min():.1f}-{minutes.max():.1f}) | {speed:.0f} "
+            f"| {minutes.sum() / 60:.2f} |"
+        )
+    total = sum(r.wall_total for r in runs) / 3600
+    return [
+        *lines,
+        "",
+        f"In all: {len(runs)} cells, {total:.1f} CPU-hours (each cell one process with one torch thread). Cells that "
+        "shared the machine with other work ran slower than they would alone; a cell's niceness is in its cell.json.",
+    ]
+
+
 def code_lines(runs: list[Run]) -> list[str]:
     """Which sb3-cair commits the cells ran, with when they finished."""
     by_code: dict[str, list[Run]] = {}
     for run in runs:
         by_code.setdefault(run.code, []).append(run)
     return [
-        f"- sb3-cair commit the cells ran: {code} ({len(rs)} cells, finished {min(r.finished for r in rs)} to "
-        f"{max(r.finished for r in rs)})"
+        f"- sb3-cair commit the cells ran: {code} ({len(rs)} cell{'s' if len(rs) > 1 else ''}, finished "
+        f"{min(r.finished for r in rs)} to {max(r.finished for r in rs)})"
         for code, rs in sorted(by_code.items())
     ]
 
@@ -351,9 +381,8 @@ def main(argv: list[str] | None = None) -> int:
         report += [""] + [f"![{name}]({name})" for name in plot_task(task, rows, out.parent)] + [""]
         report += ["Commands (the first seed shown; every seed the same but `--seed`):", "", "```"]
         report += sorted({_show(min(rs, key=lambda r: r.seed).command) for rs in rows.values()})
-        report += ["```", "", "Wall-clock per cell (s): " + ", ".join(
-            f"{name} {np.mean([r.wall_total for r in rs]):.0f}" for name, rs in sorted(rows.items())), ""]  # fmt: skip
-    report += ["## Environment", "", *environment(), *code_lines(runs), ""]
+        report += ["```", ""]
+    report += ["## Cost", "", *cost_lines(runs), "", "## Environment", "", *environment(), *code_lines(runs), ""]
     out.write_text("\n".join(report))
     print("\n".join(report))
     return 0

@@ -47,6 +47,8 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert "IQM over seeds" in report and "| cair-push | sac | " in report  # rliable's aggregate, P(CAIR > SAC)
     assert "torch" in report and "<cell>/logs" in report and "sb3-cair commit the cells ran" in report
     assert "success, mean of all evaluations" in report
+    walls = [json.loads(c.read_text())["wall_seconds"] for c in cells]
+    assert f"In all: 2 cells, {sum(walls) / 3600:.1f} CPU-hours" in report and "| rpm/cair-push | 1 | " in report
     for png in ("rpm_steps.png", "rpm_wallclock.png"):
         assert (tmp_path / "smoke" / png).stat().st_size > 1000
     only_sac = run(["benchmarks/summarize.py", str(tmp_path / "smoke"), "--rows", "rpm/sac", "--out", str(tmp_path / "s.md")])
