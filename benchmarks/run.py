@@ -22,6 +22,11 @@ A cell lost with its worker or node is rerun (``--retries``); a killed driver le
 rerun when it is started again. Ray runs workers at niceness 15: a cell records its niceness in ``cell.json``
 (start the nodes with ``RAY_worker_niceness=0`` for cells at normal priority on machines shared with other work).
 
+In a sitting of limited length (a session, a cluster allocation), ``--time-limit 2h30m`` starts only the cells
+that should finish in time, by the seconds per step of the same row's finished cells (the slowest one, in this
+profile's folder if it has any, else in another profile's); a cell with no finished cell to go by is started.
+Cells already running are never stopped; those not started are listed and left for the next sitting.
+
 Then: ``python benchmarks/summarize.py <results>/<profile>``.
 """
 
@@ -286,6 +291,36 @@ def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[
     return cells
 
 
+def parse_duration(text: str) -> float:
+    """Seconds in ``"5400"``, ``"90m"``, ``"2h"``, ``"2h30m"`` or ``"1.5h"``."""
+    import re
+
+    match = re.fullmatch(r"\s*(?:(\d+(?:\.\d+)?)h)?\s*(?:(\d+(?:\.\d+)?)m)?\s*(?:(\d+(?:\.\d+)?)s?)?\s*", text)
+    if not text.strip() or match is None:
+        raise ValueError(f"a duration like 5400, 90m, 2h or 2h30m, got {text!r}")
+    hours, minutes, seconds = (float(group) if group else 0.0 for group in match.groups())
+    return 3600 * hours + 60 * minutes + seconds
+
+
+def estimate_seconds(cell: Cell, results: Path) -> float | None:
+    """
+    How long ``cell`` should take: its budget times the seconds per env step of the slowest finished cell of the
+    same row (task and name) in this profile's folder, or, if it has none, in any other profile's folder under
+    ``results``; None when no such cell has finished.
+    """
+    profile_folder = cell.folder.parents[2]
+    rates: dict[bool, list[float]] = {True: [], False: []}  # same profile folder?
+    for marker in results.glob(f"*/{cell.row.task}/{cell.row.name}/seed_*/cell.json"):
+        try:
+            record = json.loads(marker.read_text())
+            if record.get("status") == "done":
+                rates[marker.parents[3] == profile_folder].append(record["wall_seconds"] / record["budget"]["steps"])
+        except (ValueError, KeyError, TypeError, ZeroDivisionError):
+            continue  # a marker from before cells recorded their budget, or not one of ours
+    chosen = rates[True] or rates[False]
+    return max(chosen) * cell.budget.steps if chosen else None
+
+
 # What runs a cell, on this machine or on a Ray worker. Self-contained (standard library only, no globals of this
 # file): a Ray task carries these functions to workers that have sb3-cair installed but not this script.
 def steps_done(folder: Path) -> int:
@@ -408,6 +443,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--progress-every", type=float, default=30.0, help="seconds between progress lines")
     parser.add_argument("--dry-run", action="store_true", help="print the cells' commands and exit")
     parser.add_argument(
+        "--time-limit",
+        help="start only the cells that should finish within this time from now (e.g. 2h30m, 90m, 5400), "
+        "by the same row's finished cells; the others are left for the next sitting",
+    )
+    parser.add_argument(
         "--backend",
         choices=["local", "ray"],
         default="local",
@@ -435,6 +475,15 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--jobs must be at least 1, got {args.jobs}")
     if args.gpus_per_cell < 0 or args.retries < 0:
         parser.error("--gpus-per-cell and --retries cannot be negative")
+    deadline = None
+    if args.time_limit is not None:
+        try:
+            limit = parse_duration(args.time_limit)
+        except ValueError as error:
+            parser.error(f"--time-limit: {error}")
+        if limit <= 0:
+            parser.error(f"--time-limit must be more than zero, got {args.time_limit!r}")
+        deadline = time.time() + limit
 
     cells = make_cells(args.profile, args.results.resolve(), args.only, args.seeds)
     if args.dry_run:
@@ -447,7 +496,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{backend.describe()}")  # fmt: skip
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     try:
-        failed = run_profile(backend, cells, pending, args.progress_every)
+        estimates = {c.label: estimate_seconds(c, args.results.resolve()) for c in pending} if deadline else {}
+        failed = run_profile(backend, cells, pending, args.progress_every, deadline, estimates)
     except KeyboardInterrupt:
         for label in backend.stop():
             print(f"stopped {label} (it will be rerun from scratch next time)")
@@ -457,16 +507,33 @@ def main(argv: list[str] | None = None) -> int:
     return 1 if failed else 0
 
 
-def run_profile(backend: Backend, cells: list[Cell], pending: list[Cell], progress_every: float) -> list[str]:
-    """Run the pending cells on a backend, reporting as they start and end; the labels of the failed ones."""
+def run_profile(
+    backend: Backend,
+    cells: list[Cell],
+    pending: list[Cell],
+    progress_every: float,
+    deadline: float | None = None,
+    estimates: dict[str, float | None] | None = None,
+) -> list[str]:
+    """
+    Run the pending cells on a backend, reporting as they start and end; the labels of the failed ones. With a
+    ``deadline`` (a ``time.time()``), a cell is started only if its estimate (seconds, by label) fits before it.
+    """
     done, failed, total = len(cells) - len(pending), [], len(cells)
     t0 = last_report = time.time()
-    pending = list(pending)
+    pending, left = list(pending), []
     while pending or backend.running():
         while pending and backend.has_room():
             cell = pending.pop(0)
+            estimate = (estimates or {}).get(cell.label)
+            if deadline is not None and estimate is not None and time.time() + estimate > deadline:
+                left.append(cell.label)
+                print(f"later  {cell.label}: about {fmt_time(estimate)}, "
+                      f"{fmt_time(max(deadline - time.time(), 0))} left", flush=True)  # fmt: skip
+                continue
             backend.submit(cell)
-            print(f"start  {cell.label}", flush=True)
+            estimated = f" (about {fmt_time(estimate)})" if deadline is not None and estimate is not None else ""
+            print(f"start  {cell.label}{estimated}", flush=True)
         for cell, ok, seconds in backend.collect(timeout=1.0):
             if ok:
                 done += 1
@@ -479,7 +546,8 @@ def run_profile(backend: Backend, cells: list[Cell], pending: list[Cell], progre
             queued = pending + backend.waiting()
             print(progress(running, len(queued), sum(c.budget.steps for c in queued), done, total, t0), flush=True)
             last_report = time.time()
-    print(f"finished: {done}/{total} cells done" + (f", failed: {failed}" if failed else ""))
+    print(f"finished: {done}/{total} cells done" + (f", failed: {failed}" if failed else "")
+          + (f", left for a later sitting (would not finish in time): {left}" if left else ""))  # fmt: skip
     return failed
 
 
@@ -686,7 +754,11 @@ class RayBackend(Backend):
         return f"on Ray at {where} ({cluster}), {limit}"
 
     def has_room(self) -> bool:
-        return self.args.jobs is None or len(self.refs) < self.args.jobs
+        if self.args.jobs is not None:
+            return len(self.refs) < self.args.jobs
+        if getattr(self.args, "time_limit", None) is not None:  # a cell queued by Ray would start later than its estimate assumes
+            return len(self.refs) < max(int(self.ray.cluster_resources().get("CPU", 1)), 1)
+        return True
 
     def submit(self, cell: Cell) -> None:
         cell.prepare("ray")

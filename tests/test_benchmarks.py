@@ -187,3 +187,92 @@ def test_profiles_name_known_rows_and_noise_reuses_the_quick_folder(tmp_path):
 
     cells = runner.make_cells("noise", tmp_path, None, None)
     assert {c.folder.parts[len(tmp_path.parts)] for c in cells} == {"quick"}
+
+
+def _runner():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import run as runner
+
+    return runner
+
+
+def _finished(cell, seconds):
+    """Mark ``cell`` done as if it had run for ``seconds``."""
+    cell.folder.mkdir(parents=True, exist_ok=True)
+    record = {"status": "done", "wall_seconds": seconds, "budget": {"steps": cell.budget.steps}}
+    (cell.folder / "cell.json").write_text(json.dumps(record))
+
+
+def test_durations_are_read_as_people_write_them():
+    runner = _runner()
+    assert runner.parse_duration("5400") == 5400 and runner.parse_duration("90m") == 5400
+    assert runner.parse_duration("2h30m") == 9000 and runner.parse_duration("1.5h") == 5400
+    for bad in ("", "soon", "2d", "m", "-1h"):
+        with pytest.raises(ValueError, match="a duration like"):
+            runner.parse_duration(bad)
+    for bad in ("soon", "0"):
+        result = subprocess.run([sys.executable, "benchmarks/run.py", "smoke", "--time-limit", bad], cwd=ROOT,
+                                capture_output=True, text=True, check=False)  # fmt: skip
+        assert result.returncode == 2 and "--time-limit" in result.stderr
+
+
+def test_estimates_come_from_the_slowest_finished_cell_of_the_row_in_this_profile_first(tmp_path):
+    runner = _runner()
+    long_cells = runner.make_cells("long", tmp_path, ["rpm/sac", "rpm/td3", "bw/sac"], [0, 1, 2])
+    quick_cells = runner.make_cells("quick", tmp_path, ["rpm/sac", "rpm/td3"], [0])
+    by_label = {c.label: c for c in long_cells}
+    assert all(runner.estimate_seconds(c, tmp_path) is None for c in long_cells)  # nothing finished yet
+    _finished(quick_cells[1], 600.0)  # rpm/td3, quick (20,000 steps): 0.03 s a step
+    assert runner.estimate_seconds(by_label["rpm/td3/seed_1"], tmp_path) == pytest.approx(0.03 * 100_000)
+    _finished(by_label["rpm/td3/seed_0"], 2000.0)  # the same profile's cells win over another profile's
+    _finished(by_label["rpm/sac/seed_0"], 2400.0)
+    _finished(by_label["rpm/sac/seed_2"], 3000.0)
+    assert runner.estimate_seconds(by_label["rpm/td3/seed_1"], tmp_path) == pytest.approx(2000.0)
+    assert runner.estimate_seconds(by_label["rpm/sac/seed_1"], tmp_path) == pytest.approx(3000.0)  # the slowest
+    assert runner.estimate_seconds(by_label["bw/sac/seed_0"], tmp_path) is None  # another task's row of that name
+    (by_label["bw/sac/seed_1"].folder).mkdir(parents=True)
+    (by_label["bw/sac/seed_1"].folder / "cell.json").write_text('{"status": "done"}')  # no budget recorded
+    assert runner.estimate_seconds(by_label["bw/sac/seed_0"], tmp_path) is None
+
+
+class _InstantBackend:
+    """A backend whose cells finish at once, recording which it was given."""
+
+    def __init__(self):
+        self.submitted, self.active = [], []
+
+    def has_room(self):
+        return True
+
+    def submit(self, cell):
+        self.submitted.append(cell.label)
+        self.active.append(cell)
+
+    def collect(self, timeout):
+        finished, self.active = [(c, True, 1.0) for c in self.active], []
+        return finished
+
+    def running(self):
+        return list(self.active)
+
+    def waiting(self):
+        return []
+
+    def progress(self):
+        return []
+
+
+def test_a_time_limit_starts_only_the_cells_that_fit_and_lists_the_others(tmp_path, capsys):
+    runner = _runner()
+    cells = runner.make_cells("long", tmp_path, ["rpm/cair-push", "rpm/sac", "bw/td3"], [1])
+    estimates = {"rpm/cair-push/seed_1": 4800.0, "rpm/sac/seed_1": 2400.0, "bw/td3/seed_1": None}
+    backend = _InstantBackend()
+    deadline = runner.time.time() + 3600  # an hour: SAC fits, CAIR does not; TD3 has nothing to go by
+    failed = runner.run_profile(backend, cells, cells, 1e9, deadline, estimates)
+    out = capsys.readouterr().out
+    assert failed == [] and backend.submitted == ["rpm/sac/seed_1", "bw/td3/seed_1"]
+    assert "later  rpm/cair-push/seed_1: about 1h20m" in out and "start  rpm/sac/seed_1 (about 40m00s)" in out
+    assert "left for a later sitting (would not finish in time): ['rpm/cair-push/seed_1']" in out
+    backend = _InstantBackend()
+    runner.run_profile(backend, cells, cells, 1e9)  # no limit: every cell, in order
+    assert backend.submitted == [c.label for c in cells]
