@@ -756,7 +756,7 @@ class RayBackend(Backend):
     def has_room(self) -> bool:
         if self.args.jobs is not None:
             return len(self.refs) < self.args.jobs
-        if getattr(self.args, "time_limit", None) is not None:  # a cell queued by Ray would start later than its estimate assumes
+        if getattr(self.args, "time_limit", None) is not None:  # a cell Ray queued would start later than estimated
             return len(self.refs) < max(int(self.ray.cluster_resources().get("CPU", 1)), 1)
         return True
 

@@ -221,14 +221,17 @@ def table_bw(rows: dict[str, list[Run]]) -> list[str]:
     checkpoints = sorted({int(np.argmin(np.abs(any_steps - any_steps[-1] * f))) for f in (0.5, 0.75, 1.0)})
     header = " | ".join(f"return at {int(any_steps[i]):,}" for i in checkpoints)
     late = checkpoints[0]
+    # Early against late: "leads early, is overtaken later" reads off the last two columns.
     lines = [
-        f"| row | seeds | {header} | return, mean of the evaluations from {int(any_steps[late]):,} |",
-        "|---|---|" + "---|" * (len(checkpoints) + 1),
+        f"| row | seeds | {header} | return, mean of the evaluations before {int(any_steps[late]):,} "
+        f"| return, mean of the evaluations from {int(any_steps[late]):,} |",
+        "|---|---|" + "---|" * (len(checkpoints) + 2),
     ]
     for name, runs in sorted(rows.items()):
         _, matrix = _common(runs)
         cells = " | ".join(_ci(matrix[:, i]) if i < matrix.shape[1] else "-" for i in checkpoints)
-        lines.append(f"| {name} | {len(runs)} | {cells} | {_ci(matrix[:, late:].mean(axis=1))} |")
+        early, later = matrix[:, :late].mean(axis=1), matrix[:, late:].mean(axis=1)
+        lines.append(f"| {name} | {len(runs)} | {cells} | {_ci(early)} | {_ci(later)} |")
     return lines
 
 

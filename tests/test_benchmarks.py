@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -276,3 +277,20 @@ def test_a_time_limit_starts_only_the_cells_that_fit_and_lists_the_others(tmp_pa
     backend = _InstantBackend()
     runner.run_profile(backend, cells, cells, 1e9)  # no limit: every cell, in order
     assert backend.submitted == [c.label for c in cells]
+
+
+def test_the_bipedalwalker_table_sets_the_early_evaluations_beside_the_late_ones():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import summarize
+
+    steps = np.arange(1, 21) * 5000  # the long profile's evaluations
+
+    def run(row, seed, values):
+        values = np.asarray(values, dtype=float)
+        return summarize.Run("bw", row, seed, steps, values, values, steps / 50.0, 2000.0, ["python"], "c", "t", 100_000)
+
+    leads_early = [100.0] * 9 + [0.0] * 11  # evaluations before 50,000: 9 of them
+    rows = {"cair-seeable": [run("cair-seeable", 0, leads_early)], "sac": [run("sac", 0, [0.0] * 9 + [200.0] * 11)]}
+    header, _, cair, sac = summarize.table_bw(rows)
+    assert "return, mean of the evaluations before 50,000" in header and "from 50,000" in header
+    assert cair.endswith("| 100.00 | 0.00 |") and sac.endswith("| 0.00 | 200.00 |")
