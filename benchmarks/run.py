@@ -525,14 +525,14 @@ def run_profile(
     while pending or backend.running():
         while pending and backend.has_room():
             cell = pending.pop(0)
-            estimate = (estimates or {}).get(cell.label)
+            estimate = (estimates or {}).get(cell.label)  # None without a deadline, or with nothing to go by
             if deadline is not None and estimate is not None and time.time() + estimate > deadline:
                 left.append(cell.label)
                 print(f"later  {cell.label}: about {fmt_time(estimate)}, "
                       f"{fmt_time(max(deadline - time.time(), 0))} left", flush=True)  # fmt: skip
                 continue
             backend.submit(cell)
-            estimated = f" (about {fmt_time(estimate)})" if deadline is not None and estimate is not None else ""
+            estimated = f" (about {fmt_time(estimate)})" if estimate is not None else ""
             print(f"start  {cell.label}{estimated}", flush=True)
         for cell, ok, seconds in backend.collect(timeout=1.0):
             if ok:
@@ -756,7 +756,7 @@ class RayBackend(Backend):
     def has_room(self) -> bool:
         if self.args.jobs is not None:
             return len(self.refs) < self.args.jobs
-        if getattr(self.args, "time_limit", None) is not None:  # a cell Ray queued would start later than estimated
+        if self.args.time_limit is not None:  # a cell Ray queued would start later than estimated
             return len(self.refs) < max(int(self.ray.cluster_resources().get("CPU", 1)), 1)
         return True
 

@@ -281,10 +281,8 @@ def cost_lines(runs: list[Run]) -> list[str]:
         "| row | cells | minutes per cell: mean (min-max) | env steps per second | CPU-hours |",
         "|---|---|---|---|---|",
     ]
-    by_row: dict[str, list[Run]] = {}
-    for run in runs:
-        by_row.setdefault(f"{run.task}/{run.row}", []).append(run)
-    for name, rs in sorted(by_row.items()):
+    by_row = {f"{task}/{name}": rs for task in METRIC for name, rs in sorted(group(runs, task).items())}
+    for name, rs in by_row.items():
         minutes = np.array([r.wall_total for r in rs]) / 60
         speed = np.mean([r.budget / r.wall_total for r in rs])
         lines.append(

@@ -183,9 +183,7 @@ def test_profiles_name_known_rows_and_noise_reuses_the_quick_folder(tmp_path):
     assert sum("NoisyFeedback" in line for line in lines) == 9 and sum("SparseFeedback" in line for line in lines) == 6
     for profile in ("smoke", "quick", "confirm", "long", "paper"):
         run(["benchmarks/run.py", profile, "--results", str(tmp_path), "--dry-run"])  # every row is known
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    import run as runner
-
+    runner = _runner()
     cells = runner.make_cells("noise", tmp_path, None, None)
     assert {c.folder.parts[len(tmp_path.parts)] for c in cells} == {"quick"}
 
