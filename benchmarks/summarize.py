@@ -299,15 +299,16 @@ def cost_lines(runs: list[Run]) -> list[str]:
 
 
 def code_lines(runs: list[Run]) -> list[str]:
-    """Which sb3-cair commits the cells ran, with when they finished."""
+    """Which sb3-cair commits the cells ran, in the order their first cell finished, with when their cells finished."""
     by_code: dict[str, list[Run]] = {}
-    for run in runs:
+    for run in sorted(runs, key=lambda r: r.finished):
         by_code.setdefault(run.code, []).append(run)
-    return [
-        f"- sb3-cair commit the cells ran: {code} ({len(rs)} cell{'s' if len(rs) > 1 else ''}, finished "
-        f"{min(r.finished for r in rs)} to {max(r.finished for r in rs)})"
-        for code, rs in sorted(by_code.items())
-    ]
+    lines = ["- sb3-cair commits the cells ran (each cell's `code` in its cell.json), in the order their first cell finished:"]
+    for code, rs in by_code.items():
+        first, last = rs[0].finished, rs[-1].finished
+        when = first if first == last else f"{first} to {last}"
+        lines.append(f"  - {code}: {len(rs)} cell{'s' if len(rs) > 1 else ''}, finished {when}")
+    return lines
 
 
 def environment() -> list[str]:

@@ -46,7 +46,7 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     report = run(["benchmarks/summarize.py", str(tmp_path / "smoke")])
     assert "steps to 50% success" in report and "| cair-push | 1 |" in report and "| sac | 1 |" in report
     assert "IQM over seeds" in report and "| cair-push | sac | " in report  # rliable's aggregate, P(CAIR > SAC)
-    assert "torch" in report and "<cell>/logs" in report and "sb3-cair commit the cells ran" in report
+    assert "torch" in report and "<cell>/logs" in report and "sb3-cair commits the cells ran" in report
     assert "success, mean of all evaluations" in report
     walls = [json.loads(c.read_text())["wall_seconds"] for c in cells]
     assert f"In all: 2 cells, {sum(walls) / 3600:.1f} CPU-hours" in report and "| rpm/cair-push | 1 | " in report
