@@ -41,6 +41,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -408,7 +409,7 @@ def finish(cell: Cell, process: subprocess.Popen) -> bool:
 
 
 def fmt_time(seconds: float) -> str:
-    seconds = int(seconds)
+    seconds = round(seconds)
     return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m" if seconds >= 3600 else f"{seconds // 60}m{seconds % 60:02d}s"
 
 
@@ -496,8 +497,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{backend.describe()}")  # fmt: skip
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     try:
-        estimates = {c.label: estimate_seconds(c, args.results.resolve()) for c in pending} if deadline else {}
-        failed = run_profile(backend, cells, pending, args.progress_every, deadline, estimates)
+        results = args.results.resolve()
+        failed = run_profile(backend, cells, pending, args.progress_every, deadline, lambda c: estimate_seconds(c, results))
     except KeyboardInterrupt:
         for label in backend.stop():
             print(f"stopped {label} (it will be rerun from scratch next time)")
@@ -513,11 +514,12 @@ def run_profile(
     pending: list[Cell],
     progress_every: float,
     deadline: float | None = None,
-    estimates: dict[str, float | None] | None = None,
+    estimate: Callable[[Cell], float | None] | None = None,
 ) -> list[str]:
     """
     Run the pending cells on a backend, reporting as they start and end; the labels of the failed ones. With a
-    ``deadline`` (a ``time.time()``), a cell is started only if its estimate (seconds, by label) fits before it.
+    ``deadline`` (a ``time.time()``), a cell is started only if its ``estimate`` (seconds; None: nothing to go by)
+    fits before it. The estimate is asked when the cell is due to start, so cells finished meanwhile count.
     """
     done, failed, total = len(cells) - len(pending), [], len(cells)
     t0 = last_report = time.time()
@@ -525,14 +527,14 @@ def run_profile(
     while pending or backend.running():
         while pending and backend.has_room():
             cell = pending.pop(0)
-            estimate = (estimates or {}).get(cell.label)  # None without a deadline, or with nothing to go by
-            if deadline is not None and estimate is not None and time.time() + estimate > deadline:
+            expected = estimate(cell) if deadline is not None and estimate is not None else None
+            if deadline is not None and expected is not None and time.time() + expected > deadline:
                 left.append(cell.label)
-                print(f"later  {cell.label}: about {fmt_time(estimate)}, "
+                print(f"later  {cell.label}: about {fmt_time(expected)}, "
                       f"{fmt_time(max(deadline - time.time(), 0))} left", flush=True)  # fmt: skip
                 continue
             backend.submit(cell)
-            estimated = f" (about {fmt_time(estimate)})" if estimate is not None else ""
+            estimated = f" (about {fmt_time(expected)})" if expected is not None else ""
             print(f"start  {cell.label}{estimated}", flush=True)
         for cell, ok, seconds in backend.collect(timeout=1.0):
             if ok:

@@ -267,7 +267,7 @@ def test_a_time_limit_starts_only_the_cells_that_fit_and_lists_the_others(tmp_pa
     estimates = {"rpm/cair-push/seed_1": 4800.0, "rpm/sac/seed_1": 2400.0, "bw/td3/seed_1": None}
     backend = _InstantBackend()
     deadline = runner.time.time() + 3600  # an hour: SAC fits, CAIR does not; TD3 has nothing to go by
-    failed = runner.run_profile(backend, cells, cells, 1e9, deadline, estimates)
+    failed = runner.run_profile(backend, cells, cells, 1e9, deadline, lambda c: estimates[c.label])
     out = capsys.readouterr().out
     assert failed == [] and backend.submitted == ["rpm/sac/seed_1", "bw/td3/seed_1"]
     assert "later  rpm/cair-push/seed_1: about 1h20m" in out and "start  rpm/sac/seed_1 (about 40m00s)" in out
@@ -275,6 +275,30 @@ def test_a_time_limit_starts_only_the_cells_that_fit_and_lists_the_others(tmp_pa
     backend = _InstantBackend()
     runner.run_profile(backend, cells, cells, 1e9)  # no limit: every cell, in order
     assert backend.submitted == [c.label for c in cells]
+
+
+class _SlowFinishingBackend(_InstantBackend):
+    """One cell at a time, each recorded as finished after two hours of wall-clock."""
+
+    def has_room(self):
+        return not self.active
+
+    def collect(self, timeout):
+        for cell in self.active:
+            _finished(cell, 7200.0)
+        return super().collect(timeout)
+
+
+def test_a_time_limit_judges_each_cell_by_the_cells_finished_so_far_in_the_same_sitting(tmp_path, capsys):
+    runner = _runner()
+    cells = runner.make_cells("long", tmp_path, ["rpm/sac"], [0, 1, 2])
+    _finished(cells[0], 1800.0)  # seed 0 from an earlier sitting: half an hour
+    backend = _SlowFinishingBackend()
+    deadline = runner.time.time() + 3600  # seed 1 fits by seed 0; seed 1 then takes two hours, so seed 2 does not
+    runner.run_profile(backend, cells, cells[1:], 1e9, deadline, lambda c: runner.estimate_seconds(c, tmp_path))
+    out = capsys.readouterr().out
+    assert backend.submitted == ["rpm/sac/seed_1"] and "start  rpm/sac/seed_1 (about 30m00s)" in out
+    assert "later  rpm/sac/seed_2: about 2h00m" in out
 
 
 def test_the_bipedalwalker_table_sets_the_early_evaluations_beside_the_late_ones():
