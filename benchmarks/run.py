@@ -486,7 +486,8 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f"--time-limit must be more than zero, got {args.time_limit!r}")
         deadline = time.time() + limit
 
-    cells = make_cells(args.profile, args.results.resolve(), args.only, args.seeds)
+    results = args.results.resolve()
+    cells = make_cells(args.profile, results, args.only, args.seeds)
     if args.dry_run:
         for cell in cells:
             print(("[done] " if cell.is_done() else "") + " ".join(cell.command()))
@@ -497,7 +498,6 @@ def main(argv: list[str] | None = None) -> int:
           f"{backend.describe()}")  # fmt: skip
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     try:
-        results = args.results.resolve()
         failed = run_profile(backend, cells, pending, args.progress_every, deadline, lambda c: estimate_seconds(c, results))
     except KeyboardInterrupt:
         for label in backend.stop():
