@@ -76,6 +76,21 @@ ROWS = [
     Row("bw", "td3", "td3", "BipedalWalker-v3", None),  # the zoo's tuned entry
 ]
 
+# Reading B of Robot Push Multi (the issue "Robot Push Multi as the paper may have run it"): the episode ends when the
+# ball reaches a goal (RobotPushMultiReach*-v0); every row of reading A, plus CAIR with the goal-push teacher, a
+# person's rule beyond the paper (hyperparams/cair_goalpush.yml). Task key "rpmb": its own reading, its own rows.
+READING_B_ROWS = [
+    Row("rpmb", "cair-push", "cair", "RobotPushMultiReach-v0", "cair"),
+    Row("rpmb", "cair-pg", "cair", "RobotPushMultiReach-v0", "cair_pg"),
+    Row("rpmb", "cair-goalpush", "cair", "RobotPushMultiReach-v0", "cair_goalpush"),
+    Row("rpmb", "sac", "sac", "RobotPushMultiReach-v0", "sac"),
+    Row("rpmb", "td3", "td3", "RobotPushMultiReach-v0", "td3"),
+    Row("rpmb", "sac-her", "sac", "RobotPushMultiReachGoal-v0", "sac"),
+    Row("rpmb", "sac-her-6envs", "sac", "RobotPushMultiReachGoal-v0", "sac_her6"),
+]
+# The goal-push teacher on reading A, beside the rows of reading A's quick and long profiles.
+GOALPUSH_A_ROW = Row("rpm", "cair-goalpush", "cair", "RobotPushMulti-v0", "cair_goalpush")
+
 # The paper's setting, as shipped before the learner study (hyperparams/cair_paper.yml; P+G without the pull).
 PAPER_ROWS = [
     Row("rpm", "cair-push-paper", "cair", "RobotPushMulti-v0", "cair_paper"),
@@ -208,6 +223,25 @@ PROFILES: dict[str, dict] = {
         "budgets": {"rpm": Budget(100_000, 5_000, 20), "bw": Budget(100_000, 5_000, 5)},
         "params": [],
     },
+    # Both readings of Robot Push Multi at the quick budget (20,000 steps): reading B's rows (task "rpmb") and the
+    # goal-push teacher on reading A, in the quick profile's folder beside reading A's rows of the same seeds and
+    # budget. Reading B's seeds first, so that a sitting cut short has whole seeds of it.
+    "quick-reach": {
+        "seeds": [0, 1, 2],
+        "rows": [*[f"{r.task}/{r.name}" for r in READING_B_ROWS], f"rpm/{GOALPUSH_A_ROW.name}"],
+        "budgets": {"rpmb": Budget(20_000, 2_000, 10), "rpm": Budget(20_000, 2_000, 10)},
+        "params": [],
+        "folder": "quick",
+    },
+    # The same at the long budget (100,000 steps, evaluation every 5,000 over 20 episodes), in the long profile's
+    # folder beside reading A's rows.
+    "long-reach": {
+        "seeds": [0, 1, 2],
+        "rows": [*[f"{r.task}/{r.name}" for r in READING_B_ROWS], f"rpm/{GOALPUSH_A_ROW.name}"],
+        "budgets": {"rpmb": Budget(100_000, 5_000, 20), "rpm": Budget(100_000, 5_000, 20)},
+        "params": [],
+        "folder": "long",
+    },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
         "seeds": list(range(10)),
@@ -278,7 +312,8 @@ class Cell:
 
 def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[int] | None) -> list[Cell]:
     spec = PROFILES[profile]
-    rows = {f"{r.task}/{r.name}": r for r in ROWS + PAPER_ROWS + ABLATION_ROWS + NOISE_ROWS + TAMER_ROWS}
+    known = [*ROWS, *PAPER_ROWS, *ABLATION_ROWS, *NOISE_ROWS, *TAMER_ROWS, *READING_B_ROWS, GOALPUSH_A_ROW]
+    rows = {f"{r.task}/{r.name}": r for r in known}
     selected = only or spec["rows"]
     unknown = [name for name in selected if name not in rows]
     if unknown:

@@ -7,7 +7,11 @@ restarts the step count. Here ``--save-freq`` takes :class:`~sb3_cair.common.che
 checkpoints (model, ``VecNormalize`` statistics, and with ``--save-replay-buffer`` the replay buffers; each file
 written then renamed; ``rl_model_latest.json`` names the newest). Giving one of these checkpoints as
 ``--trained-agent`` resumes the run: its buffers and statistics are loaded, the step count goes on from the
-checkpoint, and training stops at the same ``-n`` total as the run that was killed.
+checkpoint, and training stops at the same ``-n`` total as the run that was killed; the evaluations the killed
+run had made by its checkpoint are kept in the new run's ``evaluations.npz``.
+
+Evaluations use :class:`~sb3_cair.common.evaluation.InfoEvalCallback`: beside the success rate they record the
+entry's ``monitor_kwargs`` ``info_keywords`` (on Robot Push Multi, what happened to the ball).
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
 from sb3_cair.common.checkpoints import AtomicCheckpointCallback, checkpoint_paths, latest_checkpoint
+from sb3_cair.common.evaluation import InfoEvalCallback
 
 PREFIX = "rl_model"  # the zoo's name for its checkpoints
 
@@ -45,7 +50,19 @@ class CheckpointingExperimentManager(ExperimentManager):
         self.resume_from = checkpoint_of(self.trained_agent) if self.continue_training else None
 
     def create_callbacks(self) -> None:
-        super().create_callbacks()
+        import rl_zoo3.exp_manager as zoo_exp_manager
+
+        def eval_callback(eval_env: VecEnv, **kwargs: Any) -> InfoEvalCallback:
+            # Called after the zoo made the eval env, so monitor_kwargs is final (the zoo sets it for robotics envs).
+            keys = tuple((self.monitor_kwargs or {}).get("info_keywords", ()))
+            return InfoEvalCallback(eval_env, info_keys=keys, **kwargs)
+
+        zoo_eval_callback = zoo_exp_manager.EvalCallback
+        zoo_exp_manager.EvalCallback = eval_callback  # type: ignore[assignment, misc]
+        try:
+            super().create_callbacks()
+        finally:
+            zoo_exp_manager.EvalCallback = zoo_eval_callback  # type: ignore[misc]
         self.callbacks = [
             AtomicCheckpointCallback(
                 callback.save_freq * self.n_envs,  # the zoo divided it by n_envs for SB3's per-call count
@@ -85,6 +102,11 @@ class CheckpointingExperimentManager(ExperimentManager):
             return super().learn(model)
         # Resuming: the step count goes on from the checkpoint, up to the run's -n total.
         self.n_timesteps = max(self.n_timesteps - model.num_timesteps, 0)
+        earlier = Path(self.trained_agent).parent / "evaluations.npz"
+        for callback in self.callbacks:
+            if isinstance(callback, InfoEvalCallback) and earlier.exists():
+                kept = callback.resume(earlier, model.num_timesteps)
+                print(f"Keeping the {kept} evaluations made up to the checkpoint ({earlier})")
         base = type(model)
 
         class Resuming(base):  # type: ignore[misc, valid-type]

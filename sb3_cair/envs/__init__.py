@@ -11,21 +11,33 @@ import gymnasium as gym
 ROBOT_PUSH_MULTI_STEPS = 100
 
 
+#: The registered ids of Robot Push Multi, by reading of the paper's success rule (see
+#: :mod:`sb3_cair.envs.robot_push_multi`): A judges success at the episode's end, B ends the episode at a goal.
+ROBOT_PUSH_MULTI_IDS = {
+    "A": ("RobotPushMulti-v0", "RobotPushMultiGoal-v0", "RobotPushMultiDiscrete-v0"),
+    "B": ("RobotPushMultiReach-v0", "RobotPushMultiReachGoal-v0", "RobotPushMultiReachDiscrete-v0"),
+}
+
+
 def register_envs() -> None:
-    """Register ``RobotPushMulti-v0`` (flat), ``RobotPushMultiGoal-v0`` (GoalEnv) and ``RobotPushMultiDiscrete-v0``
-    (flat, discrete actions), once."""
-    for env_id, entry_point in [
-        ("RobotPushMulti-v0", "sb3_cair.envs.robot_push_multi:RobotPushMultiEnv"),
-        ("RobotPushMultiGoal-v0", "sb3_cair.envs.robot_push_multi:RobotPushMultiGoalEnv"),
-        ("RobotPushMultiDiscrete-v0", "sb3_cair.envs.discrete:make_robot_push_multi_discrete"),
-    ]:
-        if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point=entry_point, max_episode_steps=ROBOT_PUSH_MULTI_STEPS)
+    """Register Robot Push Multi, once: ``RobotPushMulti-v0`` (flat), ``RobotPushMultiGoal-v0`` (GoalEnv) and
+    ``RobotPushMultiDiscrete-v0`` (flat, discrete actions) for reading A, and the same three with ``Reach`` in the
+    name (``RobotPushMultiReach-v0``, ...) for reading B."""
+    entry_points = (
+        "sb3_cair.envs.robot_push_multi:RobotPushMultiEnv",
+        "sb3_cair.envs.robot_push_multi:RobotPushMultiGoalEnv",
+        "sb3_cair.envs.discrete:make_robot_push_multi_discrete",
+    )
+    for reading, env_ids in ROBOT_PUSH_MULTI_IDS.items():
+        for env_id, entry_point in zip(env_ids, entry_points, strict=True):
+            if env_id not in gym.registry:
+                kwargs = {"terminate_at_goal": True} if reading == "B" else {}
+                gym.register(id=env_id, entry_point=entry_point, max_episode_steps=ROBOT_PUSH_MULTI_STEPS, kwargs=kwargs)
 
 
 def __getattr__(name: str) -> Any:
     # Lazy access to the MuJoCo task classes, so that `import sb3_cair` does not import MuJoCo.
-    if name in ("RobotPushMultiEnv", "RobotPushMultiGoalEnv", "RobotPushMultiExpert", "PushState"):
+    if name in ("RobotPushMultiEnv", "RobotPushMultiGoalEnv", "RobotPushMultiExpert", "PushState", "BALL_INFO_KEYS"):
         from sb3_cair.envs import robot_push_multi
 
         return getattr(robot_push_multi, name)
@@ -37,6 +49,8 @@ def __getattr__(name: str) -> Any:
 
 
 __all__ = [
+    "BALL_INFO_KEYS",
+    "ROBOT_PUSH_MULTI_IDS",
     "ROBOT_PUSH_MULTI_STEPS",
     "DiscreteDisplacements",
     "DiscreteRobotPushMultiExpert",

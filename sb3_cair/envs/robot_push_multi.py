@@ -1,16 +1,34 @@
 """
 Robot Push Multi: a Fetch robot pushes a ball to any one of four goals at the corners of its work area.
 
-Built on Gymnasium-Robotics' Fetch robot (MuJoCo). Two registered ids:
+Built on Gymnasium-Robotics' Fetch robot (MuJoCo). Registered ids, reading A / reading B of the task (below):
 
-- ``RobotPushMultiGoal-v0``: a Gymnasium-Robotics ``GoalEnv`` (:class:`RobotPushMultiGoalEnv`) with Dict
-  observations, for SB3's ``HerReplayBuffer``.
-- ``RobotPushMulti-v0``: the same task with a flat 37-D ``Box`` observation (:class:`RobotPushMultiEnv`),
-  for SAC, TD3 and CAIR.
+- ``RobotPushMulti-v0`` / ``RobotPushMultiReach-v0``: a flat 37-D ``Box`` observation
+  (:class:`RobotPushMultiEnv`), for SAC, TD3 and CAIR.
+- ``RobotPushMultiGoal-v0`` / ``RobotPushMultiReachGoal-v0``: a Gymnasium-Robotics ``GoalEnv``
+  (:class:`RobotPushMultiGoalEnv`) with Dict observations, for SB3's ``HerReplayBuffer``.
+- ``RobotPushMultiDiscrete-v0`` / ``RobotPushMultiReachDiscrete-v0``: flat, 17 discrete actions
+  (:mod:`sb3_cair.envs.discrete`), for DQN, DQN-TAMER and Deep TAMER.
 
 **Task.** Reward 0 while the ball's centre is within ``distance_threshold`` (0.05 m, as in FetchPush) of any
 of the four goals, -1 otherwise; ``info["is_success"]`` is 1.0 then. Episodes last 100 steps (time limit of
-the registration: ``truncated`` at the limit); the episode never terminates early.
+the registration: ``truncated`` at the limit).
+
+**Two readings of the paper's text.** The paper gives the reward ("0 whilst the ball is at one of the four
+goals") and reports a "success rate" without saying when success is judged. Both readings are registered, and
+neither is chosen from results:
+
+- *Reading A* (``terminate_at_goal=False``, the ids without ``Reach``): the episode never terminates early, and
+  success is ``is_success`` at its last step (Fetch's convention): the ball must be *at* a goal after 100 steps.
+- *Reading B* (``terminate_at_goal=True``, the ``Reach`` ids): identical except that the episode terminates
+  (``terminated=True``, reward 0 on that step, ``is_success`` 1) on the first step the ball is within the
+  success distance of a goal: bringing the ball to a goal is the whole task.
+
+**What happens to the ball** is in every step's ``info`` (keys :data:`BALL_INFO_KEYS`), counted over the episode
+so far, so the last step's info describes the episode: ``ever_at_goal`` (1.0 once the ball has been within the
+success distance of a goal), ``steps_at_goal`` (steps that ended with the ball at a goal) and
+``ball_off_table`` (1.0 once the ball has fallen off the table: its centre more than a radius below the
+tabletop's resting height). Evaluations record them beside ``is_success``.
 
 **Geometry.** The gripper starts at a fixed height above the table (ball height, so it can push), over the
 centre of the work area ``c`` (FetchPush's start position). The goals are the corners ``c + (±0.15, ±0.15)``
@@ -80,6 +98,8 @@ VIEWS = {
 #: The robot's colour in the top view: translucent, so the ball and goals show through the arm.
 TRANSLUCENT_ROBOT_RGBA = (0.6, 0.65, 0.75, 0.18)
 N_FETCH_OBS = 25
+#: What the task reports of the ball in each step's ``info``, over the episode so far (see the module docstring).
+BALL_INFO_KEYS = ("is_success", "ever_at_goal", "steps_at_goal", "ball_off_table")
 
 
 @dataclass(frozen=True)
@@ -119,6 +139,8 @@ class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
     Robot Push Multi as a Gymnasium-Robotics ``GoalEnv`` (see the module docstring for the task).
 
     :param distance_threshold: success distance between the ball's centre and a goal (m)
+    :param terminate_at_goal: reading B of the task: the episode terminates on the first step the ball is at a
+        goal (see the module docstring); ``False`` (reading A) never terminates early
     :param view: ``"top"`` (straight down, the robot translucent: it never hides the ball or the goals) or
         ``"behind"`` (from behind the robot)
     :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``
@@ -126,9 +148,14 @@ class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
     :param height: height of rendered frames
     """
 
-    def __init__(self, distance_threshold: float = 0.05, view: str = "top", **kwargs: Any):
+    def __init__(self, distance_threshold: float = 0.05, terminate_at_goal: bool = False, view: str = "top", **kwargs: Any):
         if not distance_threshold > 0:
             raise ValueError(f"distance_threshold must be positive (metres), got {distance_threshold!r}.")
+        if not isinstance(terminate_at_goal, (bool, np.bool_)):
+            raise ValueError(
+                f"terminate_at_goal must be True (reading B: the episode ends at a goal) or False (reading A), "
+                f"got {terminate_at_goal!r}."
+            )
         if view not in VIEWS:
             raise ValueError(f"view must be one of {sorted(VIEWS)}, got {view!r}.")
         initial_qpos = {
@@ -153,8 +180,12 @@ class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
             default_camera_config={k: np.copy(v) if isinstance(v, np.ndarray) else v for k, v in VIEWS[view].items()},
             **kwargs,
         )
-        EzPickle.__init__(self, distance_threshold=distance_threshold, view=view, **kwargs)
+        EzPickle.__init__(
+            self, distance_threshold=distance_threshold, terminate_at_goal=terminate_at_goal, view=view, **kwargs
+        )
         self.view = view
+        self.terminate_at_goal = bool(terminate_at_goal)
+        self._episode = {"ever_at_goal": 0.0, "steps_at_goal": 0.0, "ball_off_table": 0.0}
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         centre = self.initial_gripper_xpos[:2]
         corners = np.array([[-1, -1], [1, -1], [-1, 1], [1, 1]], dtype=np.float64) * GOAL_OFFSET
@@ -234,6 +265,15 @@ class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
         if not np.all(np.isfinite(action)):
             raise ValueError(f"RobotPushMulti got a non-finite action {action}: check the policy's outputs.")
         obs, reward, terminated, truncated, info = super().step(action)
+        at_goal = bool(info["is_success"])
+        episode = self._episode
+        episode["steps_at_goal"] += float(at_goal)
+        episode["ever_at_goal"] = max(episode["ever_at_goal"], float(at_goal))
+        ball_z = self._utils.get_site_xpos(self.model, self.data, "object0")[2]
+        episode["ball_off_table"] = max(episode["ball_off_table"], float(ball_z < self.height_offset - BALL_RADIUS))
+        info.update(episode)
+        if self.terminate_at_goal and at_goal:
+            terminated = True
         return obs, float(reward), terminated, truncated, info
 
     def _set_action(self, action: np.ndarray) -> None:
@@ -246,6 +286,7 @@ class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
         super()._set_action(np.array([action[0], action[1], dz, 0.0]))
 
     def _reset_sim(self) -> bool:
+        self._episode = dict.fromkeys(self._episode, 0.0)
         super()._reset_sim()  # Fetch's reset (its own object placement is replaced below)
         centre = self.initial_gripper_xpos[:2]
         while True:

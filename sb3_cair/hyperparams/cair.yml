@@ -12,7 +12,7 @@
 RobotPushMulti-v0: &rpm-push
   env_wrapper:
     - sb3_cair.teachers.PushTeacher
-  monitor_kwargs: dict(info_keywords=('is_success',))
+  monitor_kwargs: dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
@@ -64,3 +64,6 @@ Pendulum-v1:
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
   kappa: 0.9
+
+# Reading B of Robot Push Multi (the episode ends when the ball reaches a goal; see the README): the same entry.
+RobotPushMultiReach-v0: *rpm-push

@@ -11,7 +11,7 @@
 RobotPushMulti-v0: &rpm-push
   env_wrapper:
     - sb3_cair.teachers.PushTeacher
-  monitor_kwargs: dict(info_keywords=('is_success',))
+  monitor_kwargs: dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
@@ -50,3 +50,6 @@ BipedalWalker-v3:
   kappa: 0.9
   teach_learning_rate: !!float 1e-3
   teach_ent_coef: 0.1
+
+# Reading B of Robot Push Multi (the episode ends when the ball reaches a goal; see the README): the same entry.
+RobotPushMultiReach-v0: *rpm-push

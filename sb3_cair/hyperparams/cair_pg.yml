@@ -2,10 +2,10 @@
 # Same learners as the RobotPushMulti-v0 entry of cair.yml; only the teacher differs.
 # python -m sb3_cair.train --algo cair --env RobotPushMulti-v0 -conf cair_pg
 
-RobotPushMulti-v0:
+RobotPushMulti-v0: &rpm
   env_wrapper:
     - sb3_cair.teachers.PushGoalTeacher
-  monitor_kwargs: dict(info_keywords=('is_success',))
+  monitor_kwargs: dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
@@ -23,3 +23,5 @@ RobotPushMulti-v0:
   teach_bc_coef: 0.4
   policy_kwargs: "dict(net_arch=[256, 256])"
 
+# Reading B of Robot Push Multi (the episode ends when the ball reaches a goal; see the README): the same entry.
+RobotPushMultiReach-v0: *rpm

@@ -5,12 +5,12 @@
 # DQN's settings are those of dqn.yml (the plain-DQN row), so that the rows differ in the learner only, except
 # epsilon (DQN-TAMER's 0.3 to 0.1, over the same 12% of training). H's settings are DQNTAMER's defaults (their sources
 # are in its docstring).
-RobotPushMultiDiscrete-v0:
+RobotPushMultiDiscrete-v0: &rpm-discrete
   env_wrapper:
     - sb3_cair.teachers.DiscreteOracleTeacher
     - sb3_cair.teachers.SparseFeedback:
         prob: 0.1
-  monitor_kwargs: dict(info_keywords=('is_success',))
+  monitor_kwargs: dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
@@ -32,3 +32,6 @@ RobotPushMultiDiscrete-v0:
   h_batch_size: 16
   h_train_freq: 10
   policy_kwargs: "dict(net_arch=[256, 256])"
+
+# Reading B of Robot Push Multi (the episode ends when the ball reaches a goal; see the README): the same entry.
+RobotPushMultiReachDiscrete-v0: *rpm-discrete

@@ -2,10 +2,10 @@
 # reads the simulator: the gripper pushing the ball, or the ball at a goal), on every step.
 # Same learner as dqn_tamer.yml; only the teacher differs.
 #   python -m sb3_cair.train --algo dqn_tamer --env RobotPushMultiDiscrete-v0 -conf dqn_tamer_pg
-RobotPushMultiDiscrete-v0:
+RobotPushMultiDiscrete-v0: &rpm-discrete
   env_wrapper:
     - sb3_cair.teachers.PushGoalTeacher
-  monitor_kwargs: dict(info_keywords=('is_success',))
+  monitor_kwargs: dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
   n_timesteps: !!float 1e5
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-3
@@ -27,3 +27,6 @@ RobotPushMultiDiscrete-v0:
   h_batch_size: 16
   h_train_freq: 10
   policy_kwargs: "dict(net_arch=[256, 256])"
+
+# Reading B of Robot Push Multi (the episode ends when the ball reaches a goal; see the README): the same entry.
+RobotPushMultiReachDiscrete-v0: *rpm-discrete

@@ -12,7 +12,7 @@ True
 """
 
 from sb3_cair.teachers.base import CallableTeacher, Teacher
-from sb3_cair.teachers.heuristic import PendulumTeacher, PushGoalTeacher, PushTeacher, SeeableTeacher
+from sb3_cair.teachers.heuristic import GoalPushTeacher, PendulumTeacher, PushGoalTeacher, PushTeacher, SeeableTeacher
 from sb3_cair.teachers.modifiers import (
     CreditWindow,
     DelayedFeedback,
@@ -31,6 +31,7 @@ __all__ = [
     "DiscreteOracleTeacher",
     "FeedbackBudget",
     "FeedbackModifier",
+    "GoalPushTeacher",
     "NoisyFeedback",
     "OracleTeacher",
     "PendulumTeacher",

@@ -178,3 +178,56 @@ class PushGoalTeacher(PushTeacher):
     ) -> int:
         at_goal = self.env.unwrapped.push_state().goal_index is not None  # type: ignore[attr-defined]
         return 1 if at_goal or self.is_pushing() else -1
+
+
+class GoalPushTeacher(PushTeacher):
+    """
+    The "goal-push" teacher for Robot Push Multi, a person's rule beyond the paper: "push it to a goal, then
+    leave it". Read from the simulator after the step (:meth:`RobotPushMultiGoalEnv.push_state`):
+
+    - +1 when the gripper moves the ball towards the goal nearest the ball: the gripper is at the ball (it
+      touches it, or its horizontal distance to the ball's centre is below ``near_distance``) and the ball's
+      horizontal velocity towards that goal is above ``min_goal_speed``;
+    - +1 when the ball is at a goal (within the task's success distance) and the gripper does not touch it;
+    - -1 otherwise (pushing the ball away from the goals, or past one, included).
+
+    Its thresholds were fixed before any CAIR run used it, from the task's scales and the scripted expert's
+    behaviour (``benchmarks/scripted_policies.py``, 40 episodes per policy, reset seeds 1000-1039;
+    ``benchmarks/results/scripted_policies.json``). ``near_distance`` is the push teacher's (the ball's radius plus
+    the fingers' half width and a margin). ``min_goal_speed``, 0.05 m/s (2 mm a step), is a quarter of the slowest
+    push the expert makes (its gain floor 0.15: 0.19 m/s) and far below a push at full speed (1.25 m/s), and above
+    the speeds of a ball nobody touches (10th to 90th percentile within 0.01 m/s of 0). With these the teacher
+    approves 95% of the expert's steps on reading A, 62% of a pusher's that never slows (it loses the ball past a
+    goal), 4% of a random policy's and 3% of a pusher's in a random direction.
+
+    :param env: a Robot Push Multi environment (any reading, flat or goal variant)
+    :param min_goal_speed: the ball's speed towards the nearest goal that counts as moving it there (m/s)
+    :param near_distance: gripper-to-ball-centre distance that counts as at the ball (m)
+    :param key: the ``info`` key to write
+    """
+
+    def __init__(self, env: gym.Env, min_goal_speed: float = 0.05, near_distance: float = 0.06, key: str = FEEDBACK_KEY):
+        if not (np.isfinite(min_goal_speed) and min_goal_speed >= 0):
+            raise ValueError(f"min_goal_speed must be a speed of 0 m/s or more, got {min_goal_speed!r}.")
+        if not (np.isfinite(near_distance) and near_distance > 0):
+            raise ValueError(f"near_distance must be a positive distance (m), got {near_distance!r}.")
+        gym.utils.RecordConstructorArgs.__init__(self, min_goal_speed=min_goal_speed, near_distance=near_distance, key=key)
+        super().__init__(env, near_distance=near_distance, key=key)
+        self.min_goal_speed = min_goal_speed
+
+    def speed_towards_goal(self) -> float:
+        """The ball's horizontal speed towards the goal nearest it (m/s; negative when it moves away)."""
+        state = self.env.unwrapped.push_state()  # type: ignore[attr-defined]
+        ball = state.ball_pos[:2]
+        goals = state.goals[:, :2]
+        gap = goals[np.argmin(np.linalg.norm(goals - ball, axis=1))] - ball
+        return float(state.ball_vel[:2] @ gap / max(float(np.linalg.norm(gap)), 1e-9))
+
+    def feedback(
+        self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]
+    ) -> int:
+        state = self.env.unwrapped.push_state()  # type: ignore[attr-defined]
+        if state.goal_index is not None and not state.contact:
+            return 1
+        at_ball = state.contact or np.linalg.norm(state.gripper_pos[:2] - state.ball_pos[:2]) < self.near_distance
+        return 1 if at_ball and self.speed_towards_goal() > self.min_goal_speed else -1

@@ -1,0 +1,29 @@
+# CAIR on Robot Push Multi with the goal-push teacher, a person's rule beyond the paper: "push it to a goal, then
+# leave it" (sb3_cair.teachers.GoalPushTeacher; its thresholds were fixed from the task's scales and the scripted
+# expert before any CAIR run used it, see its docstring). Same learners as the RobotPushMulti-v0 entry of cair.yml;
+# only the teacher differs.
+# python -m sb3_cair.train --algo cair --env RobotPushMultiReach-v0 -conf cair_goalpush
+
+RobotPushMulti-v0: &rpm
+  env_wrapper:
+    - sb3_cair.teachers.GoalPushTeacher
+  monitor_kwargs: dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
+  n_timesteps: !!float 1e5
+  policy: 'MlpPolicy'
+  learning_rate: !!float 1e-3
+  buffer_size: 1000000
+  batch_size: 256
+  learning_starts: 1000
+  gamma: 0.99
+  tau: 0.005
+  ent_coef: 'auto'
+  kappa: 0.9
+  teach_learning_rate: !!float 1e-3
+  teach_gamma: 0.99
+  teach_ent_coef: 0.1
+  teach_buffer_size: 100000
+  teach_bc_coef: 0.4
+  policy_kwargs: "dict(net_arch=[256, 256])"
+
+# Reading B of Robot Push Multi (the episode ends when the ball reaches a goal; see the README): the same entry.
+RobotPushMultiReach-v0: *rpm
