@@ -9,7 +9,8 @@ each along its own trajectories from the same seeded resets (deterministic actio
 The teacher is re-created from the run's own ``config.yml`` (its ``env_wrapper``), so the approval measured is
 the run's teacher's. Per actor: the task success at the episode's end (the headline), the return, the share of
 steps the teacher approves (+1), and on Robot Push Multi the share of steps with gripper-ball contact and of
-episodes that bring the ball to a goal at any time. Along the blend's trajectories: the trust per action
+episodes that bring the ball to a goal at any time, that lose it off the table, and the mean steps it spends at a goal
+(``steps_at_goal_mean``). Along the blend's trajectories: the trust per action
 dimension (histogram), the share of dimensions at ``kappa``, and how far each learner's pre-squash mean sits
 from zero (``|mu| > 2`` is deep in tanh's flat region, where actions near the bound barely differ).
 Writes ``diagnosis.json`` and ``diagnosis.png`` next to the model (or to ``--out``).
@@ -85,6 +86,7 @@ def rollouts(
     push_state = getattr(env.unwrapped, "push_state", None)
     steps = approved = spoken = contact = 0
     successes, reached, returns = [], [], []
+    ball: dict[str, list[float]] = {"ball_off_table": [], "steps_at_goal": []}  # what the task's info says at the end
     deltas, means_env, means_teach = [], [], []
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
@@ -107,6 +109,8 @@ def rollouts(
                 contact += int(state.contact)
                 ever_at_goal = ever_at_goal or state.goal_index is not None
         successes.append(float(info.get("is_success", np.nan)))
+        for key, values in ball.items():
+            values.append(float(info.get(key, np.nan)))
         reached.append(float(ever_at_goal))
         returns.append(total)
     result: dict[str, Any] = {
@@ -120,6 +124,8 @@ def rollouts(
     if callable(push_state):
         result["contact_frac"] = contact / steps
         result["ever_at_goal_frac"] = float(np.mean(reached))
+        result["ball_off_table_frac"] = float(np.mean(ball["ball_off_table"]))
+        result["steps_at_goal_mean"] = float(np.mean(ball["steps_at_goal"]))
     if deltas:
         delta, mean_env, mean_teach = np.array(deltas), np.abs(means_env), np.abs(means_teach)
         result["trust"] = {
@@ -167,7 +173,8 @@ def plot(result: dict[str, Any], path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
-    metrics = [m for m in ("success_end", "ever_at_goal_frac", "approved_frac", "contact_frac") if m in result["blend"]]
+    shares = ("success_end", "ever_at_goal_frac", "ball_off_table_frac", "approved_frac", "contact_frac")
+    metrics = [m for m in shares if m in result["blend"]]
     width = 0.8 / len(ACTORS)
     for k, which in enumerate(ACTORS):
         axes[0].bar(np.arange(len(metrics)) + k * width, [result[which][m] for m in metrics], width, label=which)

@@ -4,7 +4,9 @@ study judges settings by (``summarize.py`` compares rows on the seeds all of the
 
     python benchmarks/per_seed.py benchmarks/results/quick [--rows cair-seeable cair-seeable-qfilter sac]
 
-Robot Push Multi: success, mean of all evaluations, and at the end. BipedalWalker-v3: return, mean of the
+Robot Push Multi (both readings): success, mean of all evaluations, and at the end, with what happened to the
+ball (ever at a goal, off the table, steps at a goal: means of all evaluations) and the best evaluation.
+BipedalWalker-v3: return, mean of the
 evaluations from half the budget (15,000 of the quick profile's 30,000 steps). Both: the row's last evaluation
 by the time SAC's run with the same seed finished ("at SAC's wall-clock"), next to SAC's final evaluation.
 """
@@ -15,11 +17,11 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from summarize import Run, chosen, group, load_runs
+from summarize import BALL_KEYS, METRIC, RPM_TASKS, Run, chosen, group, load_runs
 
 
 def late_mean(run: Run, task: str) -> float:
-    if task == "rpm":
+    if task in RPM_TASKS:
         return float(run.values.mean())
     return float(run.values[run.steps >= run.steps[-1] / 2].mean())
 
@@ -33,10 +35,12 @@ def at_time(run: Run, seconds: float) -> float:
 def table(runs: list[Run], task: str, only: list[str] | None) -> list[str]:
     rows = group(runs, task)
     sac = {r.seed: r for r in rows.get("sac", [])}
-    metric = "success, mean of all evaluations" if task == "rpm" else "return, mean from half the budget"
+    rpm = task in RPM_TASKS
+    metric = "success, mean of all evaluations" if rpm else "return, mean from half the budget"
+    ball = " | ".join(f"{name}, mean" for name in BALL_KEYS.values()) + " | best evaluation | " if rpm else ""
     lines = [
-        f"| row | seed | {metric} | at the end | at SAC's wall-clock (SAC's final) | wall-clock (min) |",
-        "|---|---|---|---|---|---|",
+        f"| row | seed | {metric} | at the end | {ball}at SAC's wall-clock (SAC's final) | wall-clock (min) |",
+        "|---|---|---|---|" + ("---|" * (len(BALL_KEYS) + 1) if rpm else "") + "---|---|",
     ]
     for name in sorted(rows):
         for run in sorted(rows[name], key=lambda r: r.seed):
@@ -47,8 +51,12 @@ def table(runs: list[Run], task: str, only: list[str] | None) -> list[str]:
             if ref is not None and name != "sac":
                 t_ref = float(np.nanmax(ref.wall))
                 when = f"{at_time(run, t_ref):.2f} ({ref.values[-1]:.2f}) at {t_ref / 60:.1f} min"
+            extra = ""
+            if rpm:
+                shown = [f"{run.ball[k].mean():.2f}" if k in run.ball else "-" for k in BALL_KEYS]
+                extra = " | ".join(shown) + f" | {run.values.max():.2f} | "
             lines.append(
-                f"| {name} | {run.seed} | {late_mean(run, task):.2f} | {run.values[-1]:.2f} | {when} | "
+                f"| {name} | {run.seed} | {late_mean(run, task):.2f} | {run.values[-1]:.2f} | {extra}{when} | "
                 f"{run.wall_total / 60:.1f} |"
             )
     return lines
@@ -60,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rows", nargs="+", help="only these rows: names as in run.py, or task/name (bw/sac)")
     args = parser.parse_args(argv)
     runs = load_runs(args.results)
-    for task in ("rpm", "bw"):
+    for task in METRIC:
         if any(r.task == task for r in runs):
             print(f"\n{task}\n")
             print("\n".join(table(runs, task, args.rows)))

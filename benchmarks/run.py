@@ -55,7 +55,7 @@ DEFAULT_RESULTS = HERE / "results"
 class Row:
     """One line of the matrix: an algorithm (and teacher) on a task, as a zoo command."""
 
-    task: str  # "rpm" or "bw"
+    task: str  # "rpm" (Robot Push Multi, reading A), "rpmb" (reading B) or "bw"
     name: str
     algo: str
     env_id: str

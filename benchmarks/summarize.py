@@ -30,8 +30,17 @@ from _common import code_version, cpu_name
 
 warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)  # rliable -> arch
 
-METRIC = {"rpm": ("success rate", "successes"), "bw": ("evaluation return", "results")}
-TASK_NAMES = {"rpm": "Robot Push Multi (RobotPushMulti-v0 / RobotPushMultiGoal-v0)", "bw": "BipedalWalker-v3"}
+METRIC = {"rpm": ("success rate", "successes"), "rpmb": ("success rate", "successes"), "bw": ("evaluation return", "results")}
+TASK_NAMES = {
+    "rpm": "Robot Push Multi, reading A (RobotPushMulti-v0 / RobotPushMultiGoal-v0: success judged at the episode's end)",
+    "rpmb": "Robot Push Multi, reading B (RobotPushMultiReach-v0 / RobotPushMultiReachGoal-v0: the episode ends at a goal)",
+    "bw": "BipedalWalker-v3",
+}
+#: The Robot Push Multi tasks (both readings) and the scripted policies' results file's key for each.
+RPM_TASKS = {"rpm": "A", "rpmb": "B"}
+#: What the evaluations record of the ball (sb3_cair.envs.BALL_INFO_KEYS beyond is_success), as the report names it.
+BALL_KEYS = {"ever_at_goal": "ever at a goal", "ball_off_table": "ball off the table", "steps_at_goal": "steps at a goal"}
+SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
 
 
 @dataclass
@@ -48,6 +57,7 @@ class Run:
     code: str  # the sb3-cair commit the cell ran ("not recorded" for cells from before run.py kept it)
     finished: str
     budget: int  # env steps the cell trained for
+    ball: dict[str, np.ndarray]  # Robot Push Multi: each BALL_KEYS value at each point (mean over episodes), if recorded
 
 
 def _wall_clock(run_dir: Path, steps: np.ndarray) -> np.ndarray:
@@ -73,11 +83,12 @@ def load_runs(results: Path) -> list[Run]:
         key = METRIC[task][1]
         values = data[key].mean(axis=1)
         steps = data["timesteps"]
+        ball = {k: data[k].mean(axis=1) for k in BALL_KEYS if k in data}  # cells from before evaluations kept them: none
         runs.append(
             Run(task, record["row"]["name"], record["seed"], steps, values, data["results"].mean(axis=1),
                 _wall_clock(evaluations.parent, steps), record["wall_seconds"], record["command"],
                 record.get("code", "not recorded"), record.get("finished", "?"),
-                record.get("budget", {}).get("steps", int(steps[-1])))
+                record.get("budget", {}).get("steps", int(steps[-1])), ball)
         )  # fmt: skip
     return runs
 
@@ -214,6 +225,39 @@ def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
     return lines
 
 
+def table_ball(task: str, rows: dict[str, list[Run]]) -> list[str]:
+    """
+    What happened to the ball, per row: success beside the share of evaluation episodes whose ball was ever at a goal
+    and that lost it off the table, and the steps it spent at a goal; mean of all evaluations (95% CI over seeds),
+    and at the end. Rows whose cells ran before evaluations recorded the ball show "-". Below them, the scripted
+    policies on the same reading (``benchmarks/scripted_policies.py``): a random policy and the expert.
+    """
+    lines = [
+        "| row | seeds | success | "
+        + " | ".join(BALL_KEYS.values())
+        + " | success at end | "
+        + " | ".join(f"{name} at end" for name in BALL_KEYS.values())
+        + " |",
+        "|---|---|" + "---|" * (2 + 2 * len(BALL_KEYS)),
+    ]
+    for name, runs in sorted(rows.items()):
+        steps, matrix = _common(runs)
+        n = len(steps)
+        recorded = all(key in run.ball for run in runs for key in BALL_KEYS)
+        means = [_ci(np.array([r.ball[k][:n].mean() for r in runs])) if recorded else "-" for k in BALL_KEYS]
+        ends = [_ci(np.array([r.ball[k][n - 1] for r in runs])) if recorded else "-" for k in BALL_KEYS]
+        lines.append(f"| {name} | {len(runs)} | {_ci(matrix.mean(axis=1))} | {' | '.join(means)} | {_ci(matrix[:, -1])} | "
+                     f"{' | '.join(ends)} |")  # fmt: skip
+    if SCRIPTED.exists():
+        scripted = json.loads(SCRIPTED.read_text())
+        for policy in ("random", "expert"):
+            row = scripted["rows"][RPM_TASKS[task]][policy]
+            values = [f"{row[k]:.2f}" for k in BALL_KEYS]
+            lines.append(f"| *{policy} policy* | {scripted['episodes']} episodes | {row['success']:.2f} | "
+                         f"{' | '.join(values)} | | {' | '.join([''] * len(BALL_KEYS))} |")  # fmt: skip
+    return lines
+
+
 def table_bw(rows: dict[str, list[Run]]) -> list[str]:
     any_steps = _common(next(iter(rows.values())))[0]
     # Half the budget and later: on BipedalWalker-v3 every row (zoo settings) starts learning at 10,000 steps,
@@ -239,7 +283,7 @@ def seed_scores(task: str, runs: list[Run]) -> np.ndarray:
     """One score per seed, the one the tables headline: RPM success over all evaluations, BW return from half the
     budget on."""
     steps, matrix = _common(runs)
-    if task == "rpm":
+    if task in RPM_TASKS:
         return matrix.mean(axis=1)
     late = int(np.argmin(np.abs(steps - steps[-1] * 0.5)))
     return matrix[:, late:].mean(axis=1)
@@ -362,7 +406,7 @@ def main(argv: list[str] | None = None) -> int:
         f"Generated by `python benchmarks/summarize.py {' '.join(argv if argv is not None else sys.argv[1:])}`.",
         "",
     ]
-    for task in ("rpm", "bw"):
+    for task in METRIC:
         rows = group(runs, task)
         if not rows:
             continue
@@ -376,9 +420,13 @@ def main(argv: list[str] | None = None) -> int:
         report += [""]
         if not common:
             continue
-        table = table_rpm(rows) if task == "rpm" else table_bw(rows)
-        report += with_reference_column(table, rows, "success" if task == "rpm" else "return")
-        metric = "success, mean of all evaluations" if task == "rpm" else "return, mean from half the budget"
+        rpm = task in RPM_TASKS
+        table = table_rpm(rows) if rpm else table_bw(rows)
+        report += with_reference_column(table, rows, "success" if rpm else "return")
+        if rpm:
+            report += ["", "What happened to the ball (evaluation episodes; mean of all evaluations, and at the end):", ""]
+            report += table_ball(task, rows)
+        metric = "success, mean of all evaluations" if rpm else "return, mean from half the budget"
         report += ["", f"Aggregate over seeds (rliable; per seed: {metric}):", "", *aggregate_lines(task, rows)]
         report += [""] + [f"![{name}]({name})" for name in plot_task(task, rows, out.parent)] + [""]
         report += ["Commands (the first seed shown; every seed the same but `--seed`):", "", "```"]

@@ -14,6 +14,7 @@ from sb3_cair.teachers import (
     CallableTeacher,
     DelayedFeedback,
     FeedbackBudget,
+    GoalPushTeacher,
     NoisyFeedback,
     OracleTeacher,
     PendulumTeacher,
@@ -145,6 +146,51 @@ def test_push_goal_teacher_rewards_ball_at_goal():
         task.set_ball_position(task.goal_positions[1, :2])
     assert pg.step(np.zeros(2, dtype=np.float32))[4]["feedback"] == 1
     assert push.step(np.zeros(2, dtype=np.float32))[4]["feedback"] == -1
+
+
+def test_goal_push_teacher_on_placed_states():
+    env, task = _rpm(GoalPushTeacher)
+    grip = task.push_state().gripper_pos[:2]
+    towards = (task.goal_positions[3, :2] - (grip + 0.04)) / np.linalg.norm(task.goal_positions[3, :2] - (grip + 0.04))
+
+    def said(offset, velocity):
+        task.set_ball_position(grip + offset, velocity=velocity)
+        return env.feedback(None, None, -1.0, None, False, {})
+
+    beside = np.array([0.04, 0.04])  # next to the gripper (0.057 m), nearest goal: index 3
+    assert not task.push_state().contact
+    assert said(beside, 0.1 * towards) == 1  # the ball moves towards its nearest goal, the gripper at it
+    assert env.speed_towards_goal() == pytest.approx(0.1, abs=1e-3)
+    assert said(beside, -0.1 * towards) == -1  # away from it
+    assert said(beside, 0.03 * towards) == -1  # towards it, below min_goal_speed
+    assert said(beside, 0.1 * np.array([-towards[1], towards[0]])) == -1  # across
+    assert said(beside + 0.03, 0.1 * towards) == -1  # towards it, but the gripper is not at the ball
+    assert said(task.goal_positions[3, :2] - grip, None) == 1  # at a goal, left alone
+    assert said(np.array([0.09, 0.05]), None) == -1  # at rest away from the goals
+    # its settings are recorded: the spec rebuilds it
+    custom = GoalPushTeacher(gym.make("RobotPushMulti-v0"), min_goal_speed=0.2)
+    assert gym.make(custom.spec).min_goal_speed == 0.2
+
+
+def test_goal_push_teacher_is_fooled_by_neither_pushing_elsewhere_nor_standing_still():
+    # Along the scripted policies of benchmarks/scripted_policies.py: it approves most of the expert's steps and few
+    # of a pusher's that sends the ball in a random direction, where the push teacher approves both alike.
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from scripted_policies import run
+
+    expert, _ = run("RobotPushMulti-v0", "expert", episodes=3, first_seed=1000)
+    elsewhere, _ = run("RobotPushMulti-v0", "push in a random direction per episode", episodes=3, first_seed=1000)
+    assert expert["approved"]["goalpush"] > 0.8 > 0.2 > elsewhere["approved"]["goalpush"]
+    assert elsewhere["approved"]["push"] > elsewhere["approved"]["goalpush"]
+
+
+@pytest.mark.parametrize("kwargs", [dict(min_goal_speed=-0.1), dict(min_goal_speed=float("nan")), dict(near_distance=0)])
+def test_goal_push_teacher_bad_thresholds(kwargs):
+    with pytest.raises(ValueError, match="must be a"):
+        GoalPushTeacher(gym.make("RobotPushMulti-v0"), **kwargs)
 
 
 # ------------------------------------------------------------------ OracleTeacher
