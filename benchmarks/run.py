@@ -6,8 +6,11 @@ run through ``sb3_cair.train`` with periodic evaluation, written under ``<result
     python benchmarks/run.py smoke --results /tmp/bench  # seconds; used by the tests
     python benchmarks/run.py quick --only rpm/cair-push rpm/sac --seeds 0 1
 
-A finished cell (``cell.json`` with ``"status": "done"``) is never rerun; a cell left unfinished (interrupted)
-is deleted and run again from scratch, so a profile can be completed over several sittings. Cells run in
+A finished cell (``cell.json`` with ``"status": "done"``) is never rerun, so a profile can be completed over several
+sittings. A cell left unfinished (interrupted) resumes from its last checkpoint where its profile takes them (the
+long ones: every 10,000 steps, with ``sb3_cair.train --exact-resume``, so that the resumed cell makes the same
+evaluations as one that ran through); otherwise, or without a checkpoint yet, it is deleted and run again from
+scratch. A done cell's checkpoints are deleted (they hold the replay buffers: hundreds of MB). Cells run in
 parallel, up to ``--jobs`` (default: the number of cores), each with one torch thread. Every algorithm of a
 task gets the same seeds, steps and evaluation schedule.
 
@@ -157,6 +160,17 @@ TAMER_ROWS = [
     Row("rpm", "deep-tamer", "deep_tamer", "RobotPushMultiDiscrete-v0", "deep_tamer"),
 ]
 
+# The same on reading B (RobotPushMultiReachDiscrete-v0), and DQN-TAMER / Deep TAMER with the three options beyond
+# the paper (sb3_cair.tamer: H's inputs standardized, H on Q's scale, H acting from the first step; Deep TAMER has
+# no Q, so not the second).
+TAMER_OPTIONS = ("h_standardize_inputs:True", "h_scale:'q'", "h_from_start:True")
+READING_B_TAMER_ROWS = [
+    *[Row("rpmb", r.name, r.algo, "RobotPushMultiReachDiscrete-v0", r.conf) for r in TAMER_ROWS],
+    *[Row("rpmb", f"{r.name}-options", r.algo, "RobotPushMultiReachDiscrete-v0", r.conf,
+          TAMER_OPTIONS if r.algo == "dqn_tamer" else (TAMER_OPTIONS[0], TAMER_OPTIONS[2]))
+      for r in TAMER_ROWS if r.algo != "dqn"],
+]  # fmt: skip
+
 # The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
 CONFIRM_ROWS = [
     *["bw/cair-seeable", "bw/sac", "bw/td3"],
@@ -169,6 +183,11 @@ class Budget:
     steps: int
     eval_freq: int
     eval_episodes: int
+    checkpoint_every: int | None = None  # env steps between restart points (a multiple of eval_freq); None: none
+
+    def __post_init__(self) -> None:
+        if self.checkpoint_every is not None and self.checkpoint_every % self.eval_freq:
+            raise ValueError(f"checkpoint_every ({self.checkpoint_every}) must be a multiple of eval_freq ({self.eval_freq})")
 
 
 PROFILES: dict[str, dict] = {
@@ -220,7 +239,7 @@ PROFILES: dict[str, dict] = {
     "long": {
         "seeds": [0, 1, 2],
         "rows": [f"{r.task}/{r.name}" for r in ROWS],
-        "budgets": {"rpm": Budget(100_000, 5_000, 20), "bw": Budget(100_000, 5_000, 5)},
+        "budgets": {"rpm": Budget(100_000, 5_000, 20, 10_000), "bw": Budget(100_000, 5_000, 5, 10_000)},
         "params": [],
     },
     # Both readings of Robot Push Multi at the quick budget (20,000 steps): reading B's rows (task "rpmb") and the
@@ -233,12 +252,21 @@ PROFILES: dict[str, dict] = {
         "params": [],
         "folder": "quick",
     },
+    # DQN-TAMER and Deep TAMER on reading B, with and without the options, beside CAIR's reading-B cells of the same
+    # seeds (quick-reach's, in the same folder, reused).
+    "tamer-reach": {
+        "seeds": [0, 1, 2],
+        "rows": ["rpmb/cair-push", "rpmb/cair-pg", *[f"{r.task}/{r.name}" for r in READING_B_TAMER_ROWS]],
+        "budgets": {"rpmb": Budget(20_000, 2_000, 10)},
+        "params": [],
+        "folder": "quick",
+    },
     # The same at the long budget (100,000 steps, evaluation every 5,000 over 20 episodes), in the long profile's
     # folder beside reading A's rows.
     "long-reach": {
         "seeds": [0, 1, 2],
         "rows": [*[f"{r.task}/{r.name}" for r in READING_B_ROWS], f"rpm/{GOALPUSH_A_ROW.name}"],
-        "budgets": {"rpmb": Budget(100_000, 5_000, 20), "rpm": Budget(100_000, 5_000, 20)},
+        "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000), "rpm": Budget(100_000, 5_000, 20, 10_000)},
         "params": [],
         "folder": "long",
     },
@@ -246,7 +274,7 @@ PROFILES: dict[str, dict] = {
     "paper": {
         "seeds": list(range(10)),
         "rows": [f"{r.task}/{r.name}" for r in ROWS],
-        "budgets": {"rpm": Budget(200_000, 5_000, 20), "bw": Budget(500_000, 10_000, 10)},
+        "budgets": {"rpm": Budget(200_000, 5_000, 20, 20_000), "bw": Budget(500_000, 10_000, 10, 20_000)},
         "params": [],
     },
 }
@@ -264,7 +292,8 @@ class Cell:
     def label(self) -> str:
         return f"{self.row.task}/{self.row.name}/seed_{self.seed}"
 
-    def command(self) -> list[str]:
+    def command(self, resume_from: str | None = None) -> list[str]:
+        """The cell's zoo command; ``resume_from``: a checkpoint (relative to the cell's folder) to go on from."""
         cmd = [
             sys.executable, "-m", "sb3_cair.train", "--algo", self.row.algo, "--env", self.row.env_id,
             "-n", str(self.budget.steps), "--eval-freq", str(self.budget.eval_freq),
@@ -273,33 +302,77 @@ class Cell:
         ]  # fmt: skip
         if self.row.conf:
             cmd += ["-conf", self.row.conf]
+        if self.budget.checkpoint_every:
+            cmd += ["--save-freq", str(self.budget.checkpoint_every), "--save-replay-buffer", "--exact-resume",
+                    "--keep-checkpoints", "1"]  # fmt: skip
+            if resume_from is not None:
+                cmd += ["--trained-agent", resume_from]
         params = [*self.row.params, *self.params]
         if params:
             cmd += ["-params", *params]
         return cmd
 
     def portable_command(self) -> list[str]:
-        """The command as recorded: ``python`` for this machine's interpreter, every path relative to the cell."""
+        """The command as first run (``python`` for this machine's interpreter, paths relative to the cell)."""
         return ["python", *self.command()[1:]]
+
+    def resume_point(self) -> tuple[str, int] | None:
+        """The latest checkpoint an unfinished attempt of this cell left (path relative to the cell, steps), if it
+        takes checkpoints and has one."""
+        if not self.budget.checkpoint_every or not (self.folder / "cell.json").exists() or self.is_done():
+            return None
+        best = None
+        for manifest in self.folder.glob("logs/*/*/rl_model_latest.json"):
+            try:
+                record = json.loads(manifest.read_text())
+                model = manifest.parent / record["model"]
+                steps = int(record["num_timesteps"])
+            except (ValueError, KeyError, TypeError):
+                continue  # a manifest cut by a kill mid-write cannot happen (atomic), but a foreign file can
+            if model.exists() and (best is None or steps > best[1]):
+                best = (str(model.relative_to(self.folder)), steps)
+        return best
 
     def is_done(self) -> bool:
         marker = self.folder / "cell.json"
         return marker.exists() and json.loads(marker.read_text()).get("status") == "done"
 
-    def prepare(self, backend: str) -> None:
-        """An empty folder with a "running" marker (an unfinished earlier attempt is deleted: it starts clean)."""
-        if self.folder.exists():
-            shutil.rmtree(self.folder)
-        self.folder.mkdir(parents=True)
-        marker = {"status": "running", "backend": backend, "command": self.portable_command()}
+    def prepare(self, backend: str) -> str | None:
+        """
+        The cell's folder with a "running" marker: an unfinished earlier attempt goes on from its last checkpoint
+        (which is returned, for ``command``), or, with none, is deleted and the cell starts clean.
+        """
+        point = self.resume_point()
+        sittings: list[dict] = []
+        if point is None:
+            if self.folder.exists():
+                shutil.rmtree(self.folder)
+            self.folder.mkdir(parents=True)
+        else:
+            earlier = json.loads((self.folder / "cell.json").read_text())
+            sittings = [*earlier.get("sittings", []), {"until": "killed", "seconds": sitting_seconds(self.folder)}]
+        marker = {"status": "running", "backend": backend, "command": self.portable_command(),
+                  "resumed_from_steps": point[1] if point else None, "sittings": sittings}  # fmt: skip
         (self.folder / "cell.json").write_text(json.dumps(marker, indent=1))
+        return point[0] if point else None
 
     def record(self, outcome: dict) -> bool:
-        """Write the cell's ``cell.json`` from what running it gave (see ``execute``); True if it is done."""
+        """Write the cell's ``cell.json`` from what running it gave (see ``execute``); True if it is done. A resumed
+        cell's ``wall_seconds`` is its training's (the sittings' up to the checkpoint they went on from, and the
+        last one's); ``sittings`` has every sitting's seconds, the work lost after a checkpoint included."""
         ok = outcome["returncode"] == 0 and any(self.folder.glob("logs/*/*/evaluations.npz"))
+        marker = json.loads((self.folder / "cell.json").read_text()) if (self.folder / "cell.json").exists() else {}
+        sittings = [*marker.get("sittings", []), {"until": "done" if ok else "failed",
+                                                  "seconds": outcome.get("wall_seconds")}]  # fmt: skip
+        if ok:
+            clean_checkpoints(self.folder)
+        resumed = len(sittings) > 1
+        if resumed and outcome.get("wall_seconds") is not None:
+            outcome = {**outcome, "wall_seconds": round(training_seconds(self.folder), 1)}
         record = {
             "status": "done" if ok else "failed",
             **outcome,
+            **({"sittings": sittings} if resumed else {}),
             "command": self.portable_command(),
             "finished": time.strftime("%Y-%m-%d %H:%M:%S"),
             "row": self.row.__dict__,
@@ -312,7 +385,8 @@ class Cell:
 
 def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[int] | None) -> list[Cell]:
     spec = PROFILES[profile]
-    known = [*ROWS, *PAPER_ROWS, *ABLATION_ROWS, *NOISE_ROWS, *TAMER_ROWS, *READING_B_ROWS, GOALPUSH_A_ROW]
+    known = [*ROWS, *PAPER_ROWS, *ABLATION_ROWS, *NOISE_ROWS, *TAMER_ROWS, *READING_B_ROWS, *READING_B_TAMER_ROWS,
+             GOALPUSH_A_ROW]  # fmt: skip
     rows = {f"{r.task}/{r.name}": r for r in known}
     selected = only or spec["rows"]
     unknown = [name for name in selected if name not in rows]
@@ -360,13 +434,76 @@ def estimate_seconds(cell: Cell, results: Path) -> float | None:
 # What runs a cell, on this machine or on a Ray worker. Self-contained (standard library only, no globals of this
 # file): a Ray task carries these functions to workers that have sb3-cair installed but not this script.
 def steps_done(folder: Path) -> int:
-    """Env steps so far, from the training Monitor files (all envs of the run)."""
-    total = 0
-    for monitor in folder.glob("logs/*/*/*.monitor.csv"):
-        with open(monitor) as f:
-            lines = f.readlines()[2:]
-        total += sum(int(float(line.split(",")[1])) for line in lines if line.count(",") >= 2)
-    return total
+    """Env steps so far, from the training Monitor files (all envs of the run, its sittings joined)."""
+    steps, _ = monitor_timeline(folder)
+    return steps[-1] if steps else 0
+
+
+def _run_folders(folder: Path) -> list[Path]:
+    """The zoo run folders of a cell (``logs/<algo>/<env>_<n>``), in the order they ran: one per sitting."""
+
+    def index(path: Path) -> int:
+        tail = path.name.rsplit("_", 1)[-1]
+        return int(tail) if tail.isdigit() else 0
+
+    return sorted((p for p in folder.glob("logs/*/*") if p.is_dir() and any(p.glob("*.monitor.csv"))), key=index)
+
+
+def _resumed_from(run_folder: Path) -> int:
+    """The step count a run folder's run went on from (its ``--trained-agent`` checkpoint), 0 if it started fresh."""
+    import re
+
+    for args in run_folder.glob("*/args.yml"):
+        match = re.search(r"rl_model_(\d+)_steps\.zip", args.read_text())
+        if match:
+            return int(match.group(1))
+    return 0
+
+
+def monitor_timeline(folder: Path) -> tuple[list[int], list[float]]:
+    """
+    Env steps (all envs) and training seconds at the end of each training episode of a cell, its sittings joined:
+    a resumed sitting's episodes follow the checkpoint it went on from (the earlier sitting's later episodes are
+    dropped), its seconds shifted by the earlier sittings' time to that checkpoint.
+    """
+    steps: list[int] = []
+    times: list[float] = []
+    for run in _run_folders(folder):
+        start = _resumed_from(run)
+        keep = sum(1 for s in steps if s <= start)
+        offset = times[keep - 1] if keep else 0.0
+        steps, times = steps[:keep], times[:keep]
+        monitors = sorted(run.glob("*.monitor.csv"))
+        with open(monitors[0]) as f:
+            rows = [line.split(",") for line in f.readlines()[2:] if line.count(",") >= 2]
+        total = start
+        for row in rows:
+            total += int(float(row[1])) * len(monitors)  # all envs step together
+            steps.append(total)
+            times.append(offset + float(row[2]))
+    return steps, times
+
+
+def training_seconds(folder: Path) -> float:
+    """A cell's training time, its sittings joined (see ``monitor_timeline``): the time at its last episode."""
+    _, times = monitor_timeline(folder)
+    return times[-1] if times else 0.0
+
+
+def sitting_seconds(folder: Path) -> float:
+    """How long the last sitting of a cell ran before it stopped: its training Monitor's last time."""
+    runs = _run_folders(folder)
+    if not runs:
+        return 0.0
+    with open(sorted(runs[-1].glob("*.monitor.csv"))[0]) as f:
+        rows = [line.split(",") for line in f.readlines()[2:] if line.count(",") >= 2]
+    return float(rows[-1][2]) if rows else 0.0
+
+
+def clean_checkpoints(folder: Path) -> None:
+    """Delete a finished cell's checkpoints and final replay buffer (git ignores them; they are hundreds of MB)."""
+    for path in [*folder.glob("logs/*/*/rl_model_*"), *folder.glob("logs/*/*/replay_buffer.pkl")]:
+        path.unlink(missing_ok=True)
 
 
 def make_portable(folder: Path, roots: list[str]) -> None:
@@ -421,9 +558,9 @@ def launch(args: list[str], folder: Path, kill_with_parent: bool = False) -> sub
 
 
 def start(cell: Cell) -> subprocess.Popen:
-    cell.prepare("local")
+    resume_from = cell.prepare("local")
     code = code_version()  # the code the cell is about to import
-    process = launch(cell.command()[1:], cell.folder)
+    process = launch(cell.command(resume_from)[1:], cell.folder)
     process.started = time.time()  # type: ignore[attr-defined]
     process.code = code  # type: ignore[attr-defined]
     return process
@@ -536,7 +673,7 @@ def main(argv: list[str] | None = None) -> int:
         failed = run_profile(backend, cells, pending, args.progress_every, deadline, lambda c: estimate_seconds(c, results))
     except KeyboardInterrupt:
         for label in backend.stop():
-            print(f"stopped {label} (it will be rerun from scratch next time)")
+            print(f"stopped {label} (next time it goes on from its last checkpoint, or from scratch without one)")
         return 130
     finally:
         backend.close()
@@ -720,9 +857,10 @@ def ray_cell(args: list[str], label: str, folder: str, shared: bool, board) -> t
                 f"--shared-results: the cell's folder {folder} does not exist on node {platform.node()}; the results "
                 "folder must be at the same path on every node (or leave --shared-results out to send files back)."
             )
-        for leftover in here.iterdir():
-            if leftover.name != "cell.json":
-                shutil.rmtree(leftover) if leftover.is_dir() else leftover.unlink()
+        if "--trained-agent" not in args:  # a resumed cell keeps its earlier sittings' files
+            for leftover in here.iterdir():
+                if leftover.name != "cell.json":
+                    shutil.rmtree(leftover) if leftover.is_dir() else leftover.unlink()
         return execute(args, here, report), None
     results = hashlib.sha1(folder.encode()).hexdigest()[:12]  # the head's folder of this cell: results apart
     here = Path(tempfile.gettempdir()) / "sb3-cair-cells" / results / label
@@ -730,6 +868,7 @@ def ray_cell(args: list[str], label: str, folder: str, shared: bool, board) -> t
     here.mkdir(parents=True)
     try:
         outcome = execute(args, here, report)
+        clean_checkpoints(here)  # not sent back: hundreds of MB, and the cell is over
         buffer = io.BytesIO()
         with tarfile.open(fileobj=buffer, mode="w:gz") as tar:
             for path in sorted(here.iterdir()):
@@ -798,8 +937,12 @@ class RayBackend(Backend):
         return True
 
     def submit(self, cell: Cell) -> None:
-        cell.prepare("ray")
-        ref = self.task.remote(cell.command()[1:], cell.label, str(cell.folder), self.args.shared_results, self.board)
+        # A cell resumes only where its folder is the worker's (--shared-results): checkpoints are not sent around.
+        if not self.args.shared_results:
+            (cell.folder / "cell.json").unlink(missing_ok=True)  # so that it starts clean
+        resume_from = cell.prepare("ray")
+        args = cell.command(resume_from)[1:]
+        ref = self.task.remote(args, cell.label, str(cell.folder), self.args.shared_results, self.board)
         self.refs[ref] = cell
 
     def collect(self, timeout: float) -> list[tuple[Cell, bool, float]]:

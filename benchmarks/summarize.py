@@ -16,17 +16,17 @@ fastest SAC seed had finished its budget, each run by its last evaluation by the
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import os
 import platform
 import sys
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from _common import code_version, cpu_name
+from run import _run_folders, monitor_timeline
 
 warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)  # rliable -> arch
 
@@ -57,16 +57,16 @@ class Run:
     code: str  # the sb3-cair commit the cell ran ("not recorded" for cells from before run.py kept it)
     finished: str
     budget: int  # env steps the cell trained for
-    ball: dict[str, np.ndarray]  # Robot Push Multi: each BALL_KEYS value at each point (mean over episodes), if recorded
+    # Robot Push Multi: each BALL_KEYS value at each point (mean over episodes), where the cell's evaluations recorded it
+    ball: dict[str, np.ndarray] = field(default_factory=dict)
+    cost_total: float | None = None  # seconds of every sitting of the cell, the work a kill lost included
 
 
-def _wall_clock(run_dir: Path, steps: np.ndarray) -> np.ndarray:
-    monitors = sorted(run_dir.glob("*.monitor.csv"))
-    with open(monitors[0]) as f:
-        rows = list(csv.DictReader(line for line in f if not line.startswith("#")))
-    lengths = np.cumsum([int(r["l"]) for r in rows]) * len(monitors)  # all envs step together
-    times = np.array([float(r["t"]) for r in rows])
-    index = np.searchsorted(lengths, steps)  # the episode during which the run reached that step
+def _wall_clock(cell: Path, steps: np.ndarray) -> np.ndarray:
+    """Training wall-clock (s) of the cell when it had taken ``steps``: the end of the episode during which it
+    reached each, from its training Monitor files (a resumed cell's sittings joined, as run.py joins them)."""
+    ends, times = (np.asarray(x) for x in monitor_timeline(cell))
+    index = np.searchsorted(ends, steps)  # the episode during which the run reached that step
     return np.where(index < len(times), times[np.minimum(index, len(times) - 1)], np.nan)
 
 
@@ -77,7 +77,7 @@ def load_runs(results: Path) -> list[Run]:
         if record.get("status") != "done":
             continue
         cell = marker.parent
-        evaluations = next(cell.glob("logs/*/*/evaluations.npz"))
+        evaluations = _run_folders(cell)[-1] / "evaluations.npz"  # a resumed cell's last sitting has them all
         data = np.load(evaluations)
         task = record["row"]["task"]
         key = METRIC[task][1]
@@ -86,9 +86,10 @@ def load_runs(results: Path) -> list[Run]:
         ball = {k: data[k].mean(axis=1) for k in BALL_KEYS if k in data}  # cells from before evaluations kept them: none
         runs.append(
             Run(task, record["row"]["name"], record["seed"], steps, values, data["results"].mean(axis=1),
-                _wall_clock(evaluations.parent, steps), record["wall_seconds"], record["command"],
+                _wall_clock(cell, steps), record["wall_seconds"], record["command"],
                 record.get("code", "not recorded"), record.get("finished", "?"),
-                record.get("budget", {}).get("steps", int(steps[-1])), ball)
+                record.get("budget", {}).get("steps", int(steps[-1])), ball,
+                sum(s["seconds"] or 0.0 for s in record.get("sittings", [])) or record["wall_seconds"])
         )  # fmt: skip
     return runs
 
@@ -333,11 +334,12 @@ def cost_lines(runs: list[Run]) -> list[str]:
             f"| {name} | {len(rs)} | {minutes.mean():.1f} ({minutes.min():.1f}-{minutes.max():.1f}) | {speed:.0f} "
             f"| {minutes.sum() / 60:.2f} |"
         )
-    total = sum(r.wall_total for r in runs) / 3600
+    total = sum(r.cost_total or r.wall_total for r in runs) / 3600
     return [
         *lines,
         "",
-        f"In all: {len(runs)} cells, {total:.1f} CPU-hours (each cell one process with one torch thread). Cells that "
+        f"In all: {len(runs)} cells, {total:.1f} CPU-hours (each cell one process with one torch thread; a resumed "
+        "cell's sittings all count, the work lost after its last checkpoint included). Cells that "
         "shared the machine with other work ran slower than they would alone; a cell's niceness is in its cell.json.",
     ]
 

@@ -10,6 +10,11 @@ written then renamed; ``rl_model_latest.json`` names the newest). Giving one of 
 checkpoint, and training stops at the same ``-n`` total as the run that was killed; the evaluations the killed
 run had made by its checkpoint are kept in the new run's ``evaluations.npz``.
 
+With ``--exact-resume`` (an option of ``sb3_cair.train``, not of the zoo) each checkpoint is a restart point
+(:func:`~sb3_cair.common.checkpoints.restart`) and each evaluation's episodes are seeded from the step count, so
+a run killed and resumed makes the same evaluations as one that ran through; ``--keep-checkpoints N`` keeps only
+the last N checkpoints (the zoo keeps all). ``benchmarks/run.py`` runs its long cells this way.
+
 Evaluations use :class:`~sb3_cair.common.evaluation.InfoEvalCallback`: beside the success rate they record the
 entry's ``monitor_kwargs`` ``info_keywords`` (on Robot Push Multi, what happened to the ball).
 """
@@ -24,7 +29,7 @@ from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_cair.common.checkpoints import AtomicCheckpointCallback, checkpoint_paths, latest_checkpoint
+from sb3_cair.common.checkpoints import AtomicCheckpointCallback, checkpoint_paths, latest_checkpoint, restart_seed
 from sb3_cair.common.evaluation import InfoEvalCallback
 
 PREFIX = "rl_model"  # the zoo's name for its checkpoints
@@ -37,13 +42,19 @@ def checkpoint_of(trained_agent: str) -> dict[str, Any] | None:
     if not trained_agent or match is None or not (path.parent / f"{PREFIX}_latest.json").exists():
         return None
     steps = int(match.group(1))
-    latest_checkpoint(path.parent, PREFIX)  # a malformed manifest says so
+    latest = latest_checkpoint(path.parent, PREFIX)  # a malformed manifest says so
     parts = checkpoint_paths(path.parent, PREFIX, steps)
-    return {"num_timesteps": steps, **{k: (p if p.exists() else None) for k, p in parts.items()}}
+    restarts = latest is not None and latest["restart_seed"] is not None  # the run wrote restart points
+    return {"num_timesteps": steps, "restarts": restarts, **{k: (p if p.exists() else None) for k, p in parts.items()}}
 
 
 class CheckpointingExperimentManager(ExperimentManager):
     """The zoo's ExperimentManager, with kill-safe checkpoints and resuming from them (see the module)."""
+
+    #: ``--exact-resume``: checkpoints are restart points and evaluations are seeded from the step count
+    exact_resume: bool = False
+    #: ``--keep-checkpoints``: how many checkpoints to keep (``None``: all, as the zoo)
+    keep_checkpoints: int | None = None
 
     def __init__(self, *args: Any, **kwargs: Any):
         super().__init__(*args, **kwargs)
@@ -55,7 +66,8 @@ class CheckpointingExperimentManager(ExperimentManager):
         def eval_callback(eval_env: VecEnv, **kwargs: Any) -> InfoEvalCallback:
             # Called after the zoo made the eval env, so monitor_kwargs is final (the zoo sets it for robotics envs).
             keys = tuple((self.monitor_kwargs or {}).get("info_keywords", ()))
-            return InfoEvalCallback(eval_env, info_keys=keys, **kwargs)
+            eval_seed = (self.seed or 0) if self.exact_resume else None
+            return InfoEvalCallback(eval_env, info_keys=keys, eval_seed=eval_seed, **kwargs)
 
         zoo_eval_callback = zoo_exp_manager.EvalCallback
         zoo_exp_manager.EvalCallback = eval_callback  # type: ignore[assignment, misc]
@@ -70,7 +82,8 @@ class CheckpointingExperimentManager(ExperimentManager):
                 name_prefix=PREFIX,
                 save_replay_buffer=self.save_replay_buffer,
                 save_vecnormalize=True,
-                keep_last=None,  # as the zoo: every checkpoint stays
+                keep_last=self.keep_checkpoints,  # None as the zoo: every checkpoint stays
+                restart=self.exact_resume,
                 verbose=callback.verbose + 1,
             )
             if type(callback) is CheckpointCallback
@@ -102,6 +115,8 @@ class CheckpointingExperimentManager(ExperimentManager):
             return super().learn(model)
         # Resuming: the step count goes on from the checkpoint, up to the run's -n total.
         self.n_timesteps = max(self.n_timesteps - model.num_timesteps, 0)
+        if self.resume_from["restarts"]:  # go on as the run that wrote the checkpoint did (see restart)
+            model.set_random_seed(restart_seed(model.seed, model.num_timesteps))
         earlier = Path(self.trained_agent).parent / "evaluations.npz"
         for callback in self.callbacks:
             if isinstance(callback, InfoEvalCallback) and earlier.exists():

@@ -11,7 +11,10 @@ Every zoo flag keeps working; the only additions:
   has no file for the algorithm (``cair``); otherwise the zoo's own file (e.g. its tuned SAC entry for
   BipedalWalker-v3). It also accepts the name of a shipped file (``-conf cair_pg`` for ``hyperparams/cair_pg.yml``);
 - ``env_wrapper`` entries (the teachers) are checked before training starts: an unknown dotted path or a
-  keyword the wrapper does not take is a clear error.
+  keyword the wrapper does not take is a clear error;
+- ``--save-freq`` takes kill-safe checkpoints, and ``--trained-agent <checkpoint>`` resumes from one; with
+  ``--exact-resume`` the resumed run makes the same steps and evaluations as one that ran through, and
+  ``--keep-checkpoints N`` keeps only the last N (see :mod:`sb3_cair._zoo_checkpoints`).
 """
 
 from __future__ import annotations
@@ -202,8 +205,20 @@ def train(argv: list[str] | None = None) -> None:
 
     # --save-freq takes kill-safe checkpoints (with the replay buffers under --save-replay-buffer), and
     # --trained-agent <one of them> resumes the run (see sb3_cair._zoo_checkpoints).
-    zoo_train_module.ExperimentManager = CheckpointingExperimentManager  # type: ignore[misc]
-    sys.argv = [sys.argv[0], *_prepare_argv(sys.argv[1:] if argv is None else argv, check_wrappers=True)]
+    given = list(sys.argv[1:] if argv is None else argv)
+    ours = argparse.ArgumentParser(prog="sb3_cair.train", add_help=False, allow_abbrev=False)
+    ours.add_argument("--exact-resume", action="store_true")
+    ours.add_argument("--keep-checkpoints", type=int, default=None)
+    options, rest = ours.parse_known_args(given)
+    if options.keep_checkpoints is not None and options.keep_checkpoints < 1:
+        ours.error(f"--keep-checkpoints must be at least 1 (or left out to keep all), got {options.keep_checkpoints}")
+    manager = type(
+        "CheckpointingExperimentManager",
+        (CheckpointingExperimentManager,),
+        {"exact_resume": options.exact_resume, "keep_checkpoints": options.keep_checkpoints},
+    )
+    zoo_train_module.ExperimentManager = manager  # type: ignore[misc, assignment]
+    sys.argv = [sys.argv[0], *_prepare_argv(rest, check_wrappers=True)]
     zoo_train_module.train()
 
 

@@ -316,3 +316,68 @@ def test_the_bipedalwalker_table_sets_the_early_evaluations_beside_the_late_ones
     header, _, cair, sac = summarize.table_bw(rows)
     assert "return, mean of the evaluations before 50,000" in header and "from 50,000" in header
     assert cair.endswith("| 100.00 | 0.00 |") and sac.endswith("| 0.00 | 200.00 |")
+
+
+@pytest.mark.expensive
+def test_a_killed_cell_resumes_and_makes_the_evaluations_of_one_that_ran_through(tmp_path):
+    # The long profiles' way (checkpoints as restart points, sb3_cair.train --exact-resume), on reading B, where
+    # episodes end early and a checkpoint can fall inside one.
+    import signal
+    import time
+
+    import torch as th
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import run as runner
+    import summarize
+
+    from sb3_cair import CAIR
+
+    def row(name):  # the same settings under two names, for the report to tell them apart
+        return runner.Row("rpmb", name, "cair", "RobotPushMultiReach-v0", "cair")
+
+    budget = runner.Budget(800, 200, 2, checkpoint_every=200)
+    params = ["learning_starts:100", "batch_size:64", "policy_kwargs:dict(net_arch=[64, 64])"]
+    straight = runner.Cell(row("straight"), 4, budget, params, tmp_path / "p" / "rpmb" / "straight" / "seed_4")
+    process = runner.start(straight)
+    process.wait()
+    assert runner.finish(straight, process), (straight.folder / "train.log").read_text()[-3000:]
+
+    killed = runner.Cell(row("killed"), 4, budget, params, tmp_path / "p" / "rpmb" / "killed" / "seed_4")
+    process = runner.start(killed)
+    deadline = time.time() + 300
+    while (point := killed.resume_point()) is None or point[1] < 400:
+        assert process.poll() is None and time.time() < deadline, (killed.folder / "train.log").read_text()[-3000:]
+        time.sleep(0.02)
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    assert not killed.is_done() and killed.resume_point() is not None
+    steps_before = runner.steps_done(killed.folder)
+    process = runner.start(killed)  # as the runner's next sitting does
+    assert json.loads((killed.folder / "cell.json").read_text())["resumed_from_steps"] >= 400
+    process.wait()
+    assert runner.finish(killed, process), (killed.folder / "train.log").read_text()[-3000:]
+    assert steps_before >= 400 and runner.steps_done(killed.folder) == 800
+
+    def last_run(cell):
+        return runner._run_folders(cell.folder)[-1]
+
+    assert len(runner._run_folders(killed.folder)) == 2 and len(runner._run_folders(straight.folder)) == 1
+    with np.load(last_run(straight) / "evaluations.npz") as a, np.load(last_run(killed) / "evaluations.npz") as b:
+        assert sorted(a) == sorted(b) and list(a["timesteps"]) == [200, 400, 600, 800]
+        for key in a:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    final = [CAIR.load(last_run(cell) / "RobotPushMultiReach-v0.zip", device="cpu") for cell in (straight, killed)]
+    for part, tensors in final[0].get_parameters().items():
+        for name, value in tensors.items():
+            if isinstance(value, th.Tensor):
+                assert th.equal(value, final[1].get_parameters()[part][name]), f"{part}.{name}"
+    record = json.loads((killed.folder / "cell.json").read_text())
+    assert record["status"] == "done" and [s["until"] for s in record["sittings"]] == ["killed", "done"]
+    assert not list(killed.folder.glob("logs/*/*/rl_model_*")) and not list(killed.folder.glob("logs/*/*/*.pkl"))
+    # the report joins the sittings: one run, its wall-clock increasing through the resume
+    runs = {r.row: r for r in summarize.load_runs(tmp_path / "p")}
+    assert list(runs["killed"].steps) == [200, 400, 600, 800] and np.all(np.diff(runs["killed"].wall) > 0)
+    assert runs["killed"].cost_total >= runs["killed"].wall_total
+    assert "ever_at_goal" in runs["killed"].ball
+    np.testing.assert_array_equal(runs["killed"].values, runs["straight"].values)

@@ -328,3 +328,95 @@ def test_sparse_oracle_rate_reaches_the_learner():
     model = DQNTAMER("MlpPolicy", env, learning_starts=10_000, policy_kwargs=TINY, seed=0)
     model.learn(500)
     assert 60 <= model.h_buffer.size() <= 140  # about a fifth of the steps
+
+
+# ------------------------------------------------------------------ the three options beyond the paper
+
+
+class Shifted(HalfPlane):
+    """HalfPlane's observations far from zero and on different scales (what standardizing is for)."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (2,), np.float32)
+
+    def _move(self, obs):
+        return (obs * np.array([50.0, 0.5]) + np.array([200.0, -3.0])).astype(np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = super().reset(seed=seed, options=options)
+        return self._move(obs), info
+
+    def step(self, action):
+        obs, *rest = super().step(action)
+        return (self._move(obs), *rest)
+
+
+def test_h_standardize_inputs_keeps_the_running_statistics_of_the_states_seen(tmp_path):
+    env = CallableTeacher(Shifted(), lambda *_: 1)
+    model = DQNTAMER("MlpPolicy", env, h_standardize_inputs=True, learning_starts=10**6, policy_kwargs=TINY, seed=0)
+    seen = []
+    model.learn(120, callback=lambda locals_, _: seen.append(locals_["new_obs"].copy()) or True)  # the state reached
+    seen = np.concatenate(seen)
+    policy = model.policy
+    assert int(policy.h_obs_count) == len(seen) == 120
+    np.testing.assert_allclose(policy.h_obs_mean.numpy(), seen.mean(axis=0), rtol=1e-4)
+    np.testing.assert_allclose(policy.h_obs_var.numpy(), seen.var(axis=0), rtol=1e-3)
+    obs = th.as_tensor(seen[:5])
+    standardized = (obs - policy.h_obs_mean) / th.sqrt(policy.h_obs_var + 1e-8)
+    with th.no_grad():
+        np.testing.assert_allclose(policy.h_values(obs).numpy(), policy.h_net(standardized).numpy(), rtol=1e-5)
+        q_on_raw = policy.q_net(obs).numpy()  # Q sees the observations as they are
+    model.save(tmp_path / "m")
+    loaded = DQNTAMER.load(tmp_path / "m")
+    assert loaded.policy.h_standardize_inputs and int(loaded.policy.h_obs_count) == 120
+    np.testing.assert_array_equal(loaded.policy.h_obs_mean.numpy(), policy.h_obs_mean.numpy())
+    with th.no_grad():
+        np.testing.assert_allclose(loaded.policy.q_net(obs).numpy(), q_on_raw)
+
+
+def test_standardized_inputs_let_h_learn_a_rule_on_badly_scaled_observations():
+    def agreement(**options):
+        teacher = CallableTeacher(Shifted(), lambda obs, action, *_: 1 if int(action) == (0 if obs[0] > 200 else 1) else -1)
+        model = DeepTAMER("MlpPolicy", teacher, h_learning_rate=1e-3, policy_kwargs=TINY, seed=0, **options)
+        model.learn(600)
+        rng = np.random.default_rng(1)
+        probe = Shifted()._move(rng.uniform(-1, 1, (400, 2)))
+        best = model.feedback_model(probe)[:, :2].argmax(axis=1)
+        return float(np.mean(best == np.where(probe[:, 0] > 200, 0, 1)))
+
+    assert agreement(h_standardize_inputs=True) > 0.85 > agreement()
+
+
+def test_h_scale_q_puts_h_on_q_s_spread_in_each_state():
+    model = DQNTAMER("MlpPolicy", half_plane_teacher(), h_scale="q", alpha_h=0.5, policy_kwargs=TINY, seed=0)
+    policy = model.policy
+    with th.no_grad():
+        for layer in policy.q_net.q_net:  # Q with a spread of tens over the actions
+            if isinstance(layer, th.nn.Linear):
+                layer.weight.mul_(40.0)
+        obs = th.as_tensor(np.random.default_rng(0).uniform(-1, 1, (64, 2)).astype(np.float32))
+        q, h = policy.q_net(obs), policy.h_net(obs)
+        spread = ((q.max(dim=1, keepdim=True).values - q.min(dim=1, keepdim=True).values) / 2).clamp_min(1.0)
+        assert float(spread.max()) > 5.0
+        np.testing.assert_allclose(policy.scores(obs).numpy(), (q + 0.5 * h * spread).numpy(), rtol=1e-5, atol=1e-5)
+        plain = DQNTAMER("MlpPolicy", half_plane_teacher(), alpha_h=0.5, policy_kwargs=TINY, seed=0).policy
+        plain.load_state_dict(policy.state_dict())
+        np.testing.assert_allclose(plain.scores(obs).numpy(), (q + 0.5 * h).numpy(), rtol=1e-5, atol=1e-5)
+
+
+def test_h_from_start_acts_on_h_during_the_warm_up():
+    def warm_up_actions(**options):
+        model = DQNTAMER("MlpPolicy", half_plane_teacher(), learning_starts=10**6, exploration_initial_eps=0.0,
+                         exploration_final_eps=0.0, alpha_h_decay=1.0, policy_kwargs=TINY, seed=0, **options)  # fmt: skip
+        with th.no_grad():  # an H that prefers action 2 everywhere, by far
+            model.policy.h_net.q_net[-1].bias.copy_(th.tensor([0.0, 0.0, 100.0]))
+        model._setup_learn(50)
+        return [int(model._sample_action(model.learning_starts)[0][0]) for _ in range(50)]
+
+    assert warm_up_actions(h_from_start=True) == [2] * 50
+    assert len(set(warm_up_actions())) == 3  # SB3's warm-up: uniformly random
+
+
+@pytest.mark.parametrize("kwargs", [dict(h_scale="Q"), dict(h_standardize_inputs="yes"), dict(h_from_start=1)])
+def test_tamer_options_bad_values(kwargs):
+    with pytest.raises(ValueError, match="must be"):
+        DQNTAMER("MlpPolicy", half_plane_teacher(), policy_kwargs=TINY, **kwargs)

@@ -22,6 +22,13 @@ reaches when ``learn`` returns. Resumed with the same seed, a run continues as a
 that step would (``tests/test_resume.py`` checks it bit for bit on CPU). The environment is reset on resume:
 the episode that was running when the run was killed is cut there, as with any load.
 
+With ``restart=True`` a checkpoint is also a *restart point*: right after writing it, the run reseeds its random
+generators and resets its environment from ``(seed, step)`` (:func:`restart`), exactly as a run resumed from the
+checkpoint does before it goes on. A run killed and resumed then makes the same steps, updates and evaluations as
+one that ran through (on CPU; ``tests/test_benchmarks.py`` checks a benchmark cell that way). The price is an
+episode cut at each checkpoint (none where episodes end there, as Robot Push Multi's 100-step episodes do at
+multiples of 100 steps).
+
 The files are SB3's: a zip archive holding pickles (the model) and pickles (buffers, statistics). Load only
 checkpoints you trust.
 """
@@ -33,6 +40,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.type_aliases import GymEnv
 
@@ -48,6 +57,29 @@ def checkpoint_paths(save_path: str | os.PathLike, name_prefix: str, num_timeste
         "replay_buffer": folder / f"{name_prefix}_replay_buffer_{num_timesteps}_steps.pkl",
         "vecnormalize": folder / f"{name_prefix}_vecnormalize_{num_timesteps}_steps.pkl",
     }
+
+
+def restart_seed(seed: int | None, num_timesteps: int) -> int:
+    """The seed a run restarts from at a restart point: a function of the run's seed and the step count only."""
+    return int((int(seed or 0) * 1_000_003 + int(num_timesteps)) % 2**31)
+
+
+def restart(model: Any, seed: int) -> None:
+    """
+    Make ``model`` go on from here as a run loaded from a checkpoint goes on: its random generators (Python,
+    NumPy, torch, its action space and env) seeded with ``seed``, the last episode of a ``HerReplayBuffer`` closed
+    (SB3's load does it), the environment reset, and gSDE's noise drawn again. A resumed run calls
+    ``model.set_random_seed(seed)`` before ``learn``, whose first steps do the rest.
+    """
+    model.set_random_seed(seed)
+    if isinstance(getattr(model, "replay_buffer", None), HerReplayBuffer):
+        model.replay_buffer.truncate_last_trajectory()
+    model._last_obs = model.env.reset()
+    model._last_episode_starts = np.ones((model.env.num_envs,), dtype=bool)
+    if model._vec_normalize_env is not None:
+        model._last_original_obs = model._vec_normalize_env.get_original_obs()
+    if getattr(model, "use_sde", False):
+        model.actor.reset_noise(model.env.num_envs)
 
 
 def _replace_atomically(write: Any, final: Path) -> None:
@@ -69,6 +101,8 @@ class AtomicCheckpointCallback(CheckpointCallback):
     :param save_vecnormalize: also save the ``VecNormalize`` statistics, if the model's env has them
     :param keep_last: how many checkpoints to keep (older ones are deleted once a newer one is complete);
         ``None`` keeps all
+    :param restart: make each checkpoint a restart point (see the module's docstring): a run resumed from it
+        makes the same steps and evaluations as this one
     :param verbose: 2 prints each checkpoint
     """
 
@@ -80,6 +114,7 @@ class AtomicCheckpointCallback(CheckpointCallback):
         save_replay_buffer: bool = True,
         save_vecnormalize: bool = True,
         keep_last: int | None = 2,
+        restart: bool = False,
         verbose: int = 0,
     ):
         if not (isinstance(save_freq, int) and save_freq > 0):
@@ -88,6 +123,7 @@ class AtomicCheckpointCallback(CheckpointCallback):
             raise ValueError(f"keep_last must be None (keep all) or an integer >= 1, got {keep_last!r}.")
         super().__init__(save_freq, str(save_path), name_prefix, save_replay_buffer, save_vecnormalize, verbose)
         self.keep_last = keep_last
+        self.restart = restart
         self._next_checkpoint = save_freq
         self._saved: list[list[Path]] = []
 
@@ -102,6 +138,8 @@ class AtomicCheckpointCallback(CheckpointCallback):
     def _on_rollout_start(self) -> None:
         if self.model.num_timesteps >= self._next_checkpoint:
             self.save_checkpoint()
+            if self.restart:
+                restart(self.model, restart_seed(self.model.seed, self.model.num_timesteps))
             self._next_checkpoint = (self.model.num_timesteps // self.save_freq + 1) * self.save_freq
 
     def save_checkpoint(self) -> Path:
@@ -125,7 +163,9 @@ class AtomicCheckpointCallback(CheckpointCallback):
                 files[part] = paths[part].name
                 written.append(paths[part])
         manifest = folder / f"{self.name_prefix}{MANIFEST_SUFFIX}"
-        record = {"num_timesteps": int(self.model.num_timesteps), **files}
+        record: dict[str, Any] = {"num_timesteps": int(self.model.num_timesteps), **files}
+        if self.restart:  # a resumed run reseeds with it (restart)
+            record["restart_seed"] = restart_seed(self.model.seed, self.model.num_timesteps)
         _replace_atomically(lambda path: Path(path).write_text(json.dumps(record, indent=1)), manifest)
         if self.verbose >= 2:
             print(f"Checkpoint at {self.model.num_timesteps} steps: {', '.join(p.name for p in written)}")
@@ -139,8 +179,9 @@ class AtomicCheckpointCallback(CheckpointCallback):
 
 def latest_checkpoint(save_path: str | os.PathLike, name_prefix: str = "cair") -> dict[str, Any] | None:
     """
-    The latest complete checkpoint in ``save_path``: ``num_timesteps`` and the paths of ``model``,
-    ``replay_buffer`` and ``vecnormalize`` (``None`` where not saved); ``None`` if there is no checkpoint.
+    The latest complete checkpoint in ``save_path``: ``num_timesteps``, the paths of ``model``, ``replay_buffer`` and
+    ``vecnormalize`` (``None`` where not saved) and ``restart_seed`` (``None`` unless it is a restart point);
+    ``None`` if there is no checkpoint.
 
     :raises ValueError: if the manifest is not one :class:`AtomicCheckpointCallback` wrote, or names a missing file
     """
@@ -161,7 +202,8 @@ def latest_checkpoint(save_path: str | os.PathLike, name_prefix: str = "cair") -
     missing = [str(path) for path in paths.values() if path is not None and not path.exists()]
     if missing:
         raise ValueError(f"{manifest} names files that are not there: {missing}; were they moved or deleted?")
-    return {"num_timesteps": steps, **paths}
+    seed = record.get("restart_seed")
+    return {"num_timesteps": steps, **paths, "restart_seed": int(seed) if seed is not None else None}
 
 
 def load_latest_checkpoint(
@@ -193,4 +235,6 @@ def load_latest_checkpoint(
     model = algo.load(checkpoint["model"], env=env, **load_kwargs)  # type: ignore[attr-defined]
     if checkpoint["replay_buffer"] is not None:
         model.load_replay_buffer(checkpoint["replay_buffer"])
+    if checkpoint["restart_seed"] is not None and env is not None:
+        model.set_random_seed(checkpoint["restart_seed"])  # a restart point: go on as the run that wrote it
     return model

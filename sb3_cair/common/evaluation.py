@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import EvalCallback
 
+from sb3_cair.common.checkpoints import restart_seed
+
 #: Arrays of ``evaluations.npz`` that SB3's EvalCallback writes; further info keys may not take these names.
 SB3_EVALUATION_ARRAYS = ("timesteps", "results", "ep_lengths", "successes")
 
@@ -36,11 +38,14 @@ class InfoEvalCallback(EvalCallback):
     :param eval_env: the evaluation environment
     :param info_keys: the ``info`` keys to record (each a number at the episode's last step); ``is_success`` is
         SB3's own and needs no listing
+    :param eval_seed: if given, each evaluation's episodes are seeded from it and the step count (the same
+        episodes whatever evaluations came before, as a resumed run needs); ``None``: the eval env goes on
     :param kwargs: the keyword arguments of ``EvalCallback``
     """
 
-    def __init__(self, eval_env: Any, info_keys: Sequence[str] = (), **kwargs: Any):
+    def __init__(self, eval_env: Any, info_keys: Sequence[str] = (), eval_seed: int | None = None, **kwargs: Any):
         super().__init__(eval_env, **kwargs)
+        self.eval_seed = eval_seed
         info_keys = tuple(info_keys)
         taken = [key for key in info_keys if key in SB3_EVALUATION_ARRAYS and key != "successes"]
         if taken or not all(isinstance(key, str) and key for key in info_keys):
@@ -72,6 +77,8 @@ class InfoEvalCallback(EvalCallback):
         evaluating = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
         if evaluating:
             self._info_buffer = {key: [] for key in self.info_keys}
+            if self.eval_seed is not None:
+                self.eval_env.seed(restart_seed(self.eval_seed, self.num_timesteps))
         continue_training = super()._on_step()
         if evaluating and self.log_path is not None and self.info_keys:
             for key in self.info_keys:

@@ -60,6 +60,12 @@ class DQNTAMER(FeedbackCollector, DQN):
     clipping at 1 are CREW's Deep TAMER's; ``h_train_freq = 10`` is this package's choice (Deep TAMER updates from its
     buffer "at a fixed interval" without one stated in our sources).
 
+    Three options beyond the paper, each off by default (the paper's setting): ``h_standardize_inputs`` (H's inputs
+    standardized by their running statistics), ``h_scale="q"`` (H's term on Q's scale in each state, so that it can
+    still move the argmax once Q's values are tens; see :mod:`sb3_cair.tamer.policies`) and ``h_from_start`` (the
+    action rule acts from the first step, epsilon-greedy on ``alpha_q * Q + alpha_h * H``, instead of SB3's
+    uniformly random warm-up until ``learning_starts``: ``H`` guides the robot while a person first teaches it).
+
     :param policy: ``MlpPolicy``, ``CnnPolicy``, ``MultiInputPolicy`` or a :class:`TAMERPolicy` subclass
     :param env: a discrete-action environment whose step ``info`` carries the teacher's feedback
     :param alpha_q: the weight of ``Q`` in the action rule
@@ -70,6 +76,9 @@ class DQNTAMER(FeedbackCollector, DQN):
     :param h_batch_size: the batch of each update from the feedback buffer
     :param h_train_freq: environment steps between two updates from the feedback buffer
     :param h_max_grad_norm: gradient-norm clipping of ``H``'s updates
+    :param h_standardize_inputs: standardize ``H``'s inputs by their running mean and variance (Box observations)
+    :param h_scale: ``None`` (the paper's rule) or ``"q"``: ``H``'s term scaled to ``Q``'s spread over the actions
+    :param h_from_start: act with the action rule from the first step (no uniformly random warm-up)
     :param feedback_key: the ``info`` key the teacher writes its feedback under
     :param feedback_horizon: how many past transitions of each environment feedback may still be credited to
     :param kwargs: the remaining arguments are DQN's (``learning_rate``, ``buffer_size``, ``exploration_*`` ...)
@@ -114,6 +123,9 @@ class DQNTAMER(FeedbackCollector, DQN):
         h_batch_size: int = 16,
         h_train_freq: int = 10,
         h_max_grad_norm: float = 1.0,
+        h_standardize_inputs: bool = False,
+        h_scale: str | None = None,
+        h_from_start: bool = False,
         feedback_key: str = FEEDBACK_KEY,
         feedback_horizon: int = 100,
         stats_window_size: int = 100,
@@ -139,14 +151,19 @@ class DQNTAMER(FeedbackCollector, DQN):
                 "or discretize the task (RobotPushMultiDiscrete-v0 is Robot Push Multi with discrete actions)."
             )
         policy_kwargs = dict(policy_kwargs or {})
-        for key, value in dict(alpha_q=alpha_q, alpha_h=alpha_h, h_learning_rate=h_learning_rate).items():
+        policy_options = dict(alpha_q=alpha_q, alpha_h=alpha_h, h_learning_rate=h_learning_rate,
+                              h_standardize_inputs=h_standardize_inputs, h_scale=h_scale)  # fmt: skip
+        for key, value in policy_options.items():
             if key in policy_kwargs and policy_kwargs[key] != value:
                 raise ValueError(
                     f"{key}={value!r} and policy_kwargs[{key!r}]={policy_kwargs[key]!r} disagree: give {key} once, "
                     f"as {name}'s own argument ({name}(..., {key}={policy_kwargs[key]!r}))."
                 )
-        # TAMERPolicy checks them (a finite weight >= 0, not both 0; a positive learning rate) when it is built.
-        policy_kwargs.update(alpha_q=alpha_q, alpha_h=alpha_h, h_learning_rate=h_learning_rate)
+        # TAMERPolicy checks them (a finite weight >= 0, not both 0; a positive learning rate ...) when it is built.
+        policy_kwargs.update(policy_options)
+        if not isinstance(h_from_start, bool):
+            raise ValueError(f"h_from_start must be True or False, got {h_from_start!r}.")
+        self.h_from_start = h_from_start
         decay = validate_alpha("alpha_h_decay", alpha_h_decay)
         if not 0.0 < decay <= 1.0:
             raise ValueError(f"alpha_h_decay must be in (0, 1] (1: alpha_h stays as it is), got {alpha_h_decay!r}.")
@@ -229,7 +246,7 @@ class DQNTAMER(FeedbackCollector, DQN):
         self.policy.set_training_mode(False)
         obs_tensor, _ = self.policy.obs_to_tensor(observation)
         with th.no_grad():
-            return self.h_net(obs_tensor).cpu().numpy()
+            return self.policy.h_values(obs_tensor).cpu().numpy()
 
     # ------------------------------------------------------------------ collecting and H's updates
 
@@ -243,7 +260,15 @@ class DQNTAMER(FeedbackCollector, DQN):
         )
         self._h_new.append(index)
 
+    def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        # h_from_start: no uniformly random warm-up; the action rule (epsilon-greedy on alpha_q Q + alpha_h H) acts.
+        return super()._sample_action(0 if self.h_from_start else learning_starts, action_noise, n_envs)
+
     def _on_step(self) -> None:
+        if self.policy.h_standardize_inputs and self._last_obs is not None:  # the state just reached, as H sees it
+            obs_tensor, _ = self.policy.obs_to_tensor(self._last_obs)
+            assert isinstance(obs_tensor, th.Tensor)  # Box observations (the policy checks it)
+            self.policy.update_h_input_stats(obs_tensor)
         super()._on_step()  # DQN: target network, exploration rate
         if self.alpha_h_decay < 1.0:
             self.policy.alphas[1] *= self.alpha_h_decay**self.n_envs
@@ -259,7 +284,7 @@ class DQNTAMER(FeedbackCollector, DQN):
     def _train_h(self, data: Any, weights: th.Tensor) -> None:
         """One gradient step of ``H`` on ``sum w (H(s, a) - f)^2 / sum w``."""
         self.policy.set_training_mode(True)
-        predicted = th.gather(self.h_net(data.observations), dim=1, index=data.actions.long()).flatten()
+        predicted = th.gather(self.policy.h_values(data.observations), dim=1, index=data.actions.long()).flatten()
         squared = (predicted - data.rewards.flatten()) ** 2
         loss = (weights * squared).sum() / weights.sum().clamp_min(1e-8)
         optimizer = self.policy.h_optimizer
