@@ -134,3 +134,28 @@ def test_dict_observations():
     model.learn(150)
     assert model.teach_buffer.size() == 150 and model._teach_n_updates > 0
     assert model.trust(env.observation_space.sample()).shape == (1, 1)
+
+
+def test_teach_trains_with_every_attribute_sac_s_train_reads_swapped_or_shared():
+    # Teach's update is SAC's own train() with Env's attributes swapped for Teach's. If a stable-baselines3 release
+    # renames or adds an attribute train() reads, this fails, instead of Teach silently training with Env's value.
+    import ast
+    import inspect
+    import textwrap
+
+    from stable_baselines3 import SAC
+
+    from sb3_cair.cair.cair import _SHARED_WITH_TEACH, _TEACH_COUNTERPARTS
+
+    def read(function):
+        tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
+        return {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute) and getattr(n.value, "id", "") == "self"}
+
+    used = read(SAC.train) | read(SAC._update_learning_rate)
+    swapped = set(_TEACH_COUNTERPARTS)
+    assert used - swapped - set(_SHARED_WITH_TEACH) == set()  # nothing read that neither swaps nor is meant to share
+    assert swapped - used == set()  # nothing swapped that train() no longer reads
+    model = CAIR("MlpPolicy", taught_pendulum(), learning_starts=0, batch_size=8, policy_kwargs=SMALL, seed=0)
+    del model.teach_target_entropy  # as if a release had renamed it: the swap says so
+    with pytest.raises(AttributeError, match="renamed them"), model._teach_learner():
+        pass

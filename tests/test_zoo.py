@@ -53,6 +53,7 @@ def entries(conf):
 RUNS = (
     [("cair", env_id, None) for env_id in entries("cair.yml")]
     + [("cair", "RobotPushMulti-v0", variant) for variant in ["cair_pg", "cair_noisy", "cair_sparse", "cair_oracle"]]
+    + [("cair", "RobotPushMultiReach-v0", "cair_goalpush")]
     + [("cair", env_id, "cair_paper") for env_id in entries("cair_paper.yml")]
     + [("sac", "RobotPushMulti-v0", None), ("td3", "RobotPushMulti-v0", None), ("sac", "RobotPushMultiGoal-v0", None)]
     + [("sac", "RobotPushMultiGoal-v0", "sac_her6"), ("dqn", "RobotPushMultiDiscrete-v0", None)]
@@ -153,7 +154,7 @@ def test_conf_file_resolution(tmp_path):
 
 def test_shipped_setting_differs_from_the_paper_only_where_documented():
     shipped, paper = (yaml.safe_load((HYPERPARAMS_DIR / f).read_text()) for f in ("cair.yml", "cair_paper.yml"))
-    assert set(paper) == {"RobotPushMulti-v0", "BipedalWalker-v3"}
+    assert set(paper) == {"RobotPushMulti-v0", "RobotPushMultiReach-v0", "BipedalWalker-v3"}
 
     def differing(env_id):
         old, new = paper[env_id], shipped[env_id]
@@ -165,12 +166,34 @@ def test_shipped_setting_differs_from_the_paper_only_where_documented():
         "policy_kwargs": ("dict(log_std_init=-3, net_arch=[400, 300], use_expln=True)", "dict(net_arch=[400, 300])"),
     }
     # The teacher variants keep the shipped learners: only the teacher differs.
-    for variant in ["cair_pg", "cair_noisy", "cair_sparse", "cair_oracle"]:
+    for variant in ["cair_pg", "cair_goalpush", "cair_noisy", "cair_sparse", "cair_oracle"]:
         entry = yaml.safe_load((HYPERPARAMS_DIR / f"{variant}.yml").read_text())["RobotPushMulti-v0"]
         assert {k: v for k, v in entry.items() if k != "env_wrapper"} == {
             k: v for k, v in shipped["RobotPushMulti-v0"].items() if k != "env_wrapper"
         }, variant
         assert entry["env_wrapper"] != shipped["RobotPushMulti-v0"]["env_wrapper"]
+
+
+def test_reading_b_entries_are_reading_a_s():
+    # Every shipped Robot Push Multi entry runs both readings with the same settings (the rule of the issue on the
+    # two readings): the reading-B id is the same entry, and every entry records the ball beside success.
+    twins = {"RobotPushMulti-v0": "RobotPushMultiReach-v0", "RobotPushMultiGoal-v0": "RobotPushMultiReachGoal-v0",
+             "RobotPushMultiDiscrete-v0": "RobotPushMultiReachDiscrete-v0"}  # fmt: skip
+    checked = 0
+    for path in sorted(HYPERPARAMS_DIR.glob("*.yml")):
+        entries = yaml.safe_load(path.read_text())
+        for a, b in twins.items():
+            if a in entries:
+                assert entries.get(b) == entries[a], f"{path.name}: {b}"
+                assert "ball_off_table" in entries[a]["monitor_kwargs"], f"{path.name}: {a}"
+                checked += 1
+    assert checked >= 15
+
+
+def test_train_takes_the_resume_options_and_checks_them(tmp_path):
+    result = run(["-m", "sb3_cair.train", "--algo", "sac", "--env", "Pendulum-v1", "--keep-checkpoints", "0"], tmp_path,
+                 check=False)  # fmt: skip
+    assert result.returncode == 2 and "--keep-checkpoints must be at least 1" in result.stderr
 
 
 def test_repo_hyperparams_are_the_shipped_ones():

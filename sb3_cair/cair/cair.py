@@ -58,6 +58,11 @@ _TEACH_COUNTERPARTS = {
     "batch_norm_stats_target": "teach_batch_norm_stats_target",
     "_n_updates": "_teach_n_updates",
 }
+#: What SAC's ``train`` (and its ``_update_learning_rate``; stable-baselines3 2.9) reads that both learners share:
+#: the update rule's settings and plumbing. Every other attribute it reads must be in ``_TEACH_COUNTERPARTS``
+#: (``tests/test_run.py`` checks SAC's source against both, so that an SB3 release that renames one fails there).
+_SHARED_WITH_TEACH = ("_update_learning_rate", "_current_progress_remaining", "_vec_normalize_env", "logger", "policy",
+                      "target_update_interval", "tau", "use_sde")  # fmt: skip
 
 
 class _PrefixedLogger:
@@ -406,9 +411,16 @@ class CAIR(FeedbackCollector, SAC):
         """Within this context, SAC's attributes are Teach's (and vice versa), and train/ logs are train/teach_."""
         names = list(_TEACH_COUNTERPARTS.items())
 
+        missing = [name for pair in names for name in pair if not hasattr(self, name)]
+        if missing:  # a swap of a missing attribute would train Teach with Env's value, silently
+            raise AttributeError(
+                f"CAIR trains Teach with SAC's own train() by swapping attributes, and {missing} are missing: this "
+                "stable-baselines3 release renamed them. Use stable-baselines3 2.9, or update _TEACH_COUNTERPARTS."
+            )
+
         def exchange() -> None:
             for env_name, teach_name in names:
-                env_value, teach_value = getattr(self, env_name, None), getattr(self, teach_name, None)
+                env_value, teach_value = getattr(self, env_name), getattr(self, teach_name)
                 setattr(self, env_name, teach_value)
                 setattr(self, teach_name, env_value)
 
