@@ -58,6 +58,9 @@ _TEACH_COUNTERPARTS = {
     "batch_norm_stats_target": "teach_batch_norm_stats_target",
     "_n_updates": "_teach_n_updates",
 }
+#: Set by SAC for one kind of entropy coefficient only (``log_ent_coef`` for "auto", ``ent_coef_tensor`` for a fixed
+#: one): absent on a learner with the other kind, which the swap allows.
+_SET_BY_ENT_COEF = frozenset({"log_ent_coef", "ent_coef_tensor", "teach_log_ent_coef", "teach_ent_coef_tensor"})
 #: What SAC's ``train`` (and its ``_update_learning_rate``; stable-baselines3 2.9) reads that both learners share:
 #: the update rule's settings and plumbing. Every other attribute it reads must be in ``_TEACH_COUNTERPARTS``
 #: (``tests/test_run.py`` checks SAC's source against both, so that an SB3 release that renames one fails there).
@@ -411,7 +414,7 @@ class CAIR(FeedbackCollector, SAC):
         """Within this context, SAC's attributes are Teach's (and vice versa), and train/ logs are train/teach_."""
         names = list(_TEACH_COUNTERPARTS.items())
 
-        missing = [name for pair in names for name in pair if not hasattr(self, name)]
+        missing = [name for pair in names for name in pair if not hasattr(self, name) and name not in _SET_BY_ENT_COEF]
         if missing:  # a swap of a missing attribute would train Teach with Env's value, silently
             raise AttributeError(
                 f"CAIR trains Teach with SAC's own train() by swapping attributes, and {missing} are missing: this "
@@ -420,7 +423,7 @@ class CAIR(FeedbackCollector, SAC):
 
         def exchange() -> None:
             for env_name, teach_name in names:
-                env_value, teach_value = getattr(self, env_name), getattr(self, teach_name)
+                env_value, teach_value = getattr(self, env_name, None), getattr(self, teach_name, None)
                 setattr(self, env_name, teach_value)
                 setattr(self, teach_name, env_value)
 

@@ -51,8 +51,8 @@ class DQNTAMER(FeedbackCollector, DQN):
     :mod:`sb3_cair.common.feedback` and :class:`sb3_cair.teachers.CreditWindow`), and stored in a feedback buffer
     with its weight. ``H`` is fitted by the weighted squared error ``sum w (H(s, a) - f)^2 / sum w``: one gradient
     step on the transitions a new feedback credits, as soon as it arrives, and one on a batch from the feedback
-    buffer every ``h_train_freq`` steps (Deep TAMER's two kinds of update). ``H`` learns from the first step;
-    ``learning_starts`` is DQN's and concerns ``Q`` only.
+    buffer every ``h_train_freq`` steps (Deep TAMER's two kinds of update). ``H`` learns from the first step, but
+    until ``learning_starts`` SB3 acts uniformly at random, as with DQN (``h_from_start`` changes that).
 
     Defaults: DQN's, except those below. The paper (arXiv:1810.11748) does not state its action rule's constants;
     ``alpha_q = alpha_h = 1``, ``alpha_h *= 0.9999`` a step, epsilon from 0.3 to 0.1, a feedback buffer of 10,000 and
