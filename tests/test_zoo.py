@@ -47,7 +47,8 @@ def train(tmp_path, algo, env_id, *extra, n=300):
 
 
 def entries(conf):
-    return list(yaml.safe_load((HYPERPARAMS_DIR / conf).read_text()))
+    """The env ids of a shipped file, without reading B's twins (test_reading_b_entries_are_reading_a_s: the same)."""
+    return [env_id for env_id in yaml.safe_load((HYPERPARAMS_DIR / conf).read_text()) if "Reach" not in env_id]
 
 
 RUNS = (
