@@ -215,9 +215,11 @@ class GoalPushTeacher(PushTeacher):
         super().__init__(env, near_distance=near_distance, key=key)
         self.min_goal_speed = min_goal_speed
 
-    def speed_towards_goal(self) -> float:
-        """The ball's horizontal speed towards the goal nearest it (m/s; negative when it moves away)."""
-        state = self.env.unwrapped.push_state()  # type: ignore[attr-defined]
+    def speed_towards_goal(self, state: Any = None) -> float:
+        """The ball's horizontal speed towards the goal nearest it (m/s; negative when it moves away), in ``state``
+        (a :class:`PushState`; by default the simulator's now)."""
+        if state is None:
+            state = self.env.unwrapped.push_state()  # type: ignore[attr-defined]
         ball = state.ball_pos[:2]
         goals = state.goals[:, :2]
         gap = goals[np.argmin(np.linalg.norm(goals - ball, axis=1))] - ball
@@ -230,4 +232,4 @@ class GoalPushTeacher(PushTeacher):
         if state.goal_index is not None and not state.contact:
             return 1
         at_ball = state.contact or np.linalg.norm(state.gripper_pos[:2] - state.ball_pos[:2]) < self.near_distance
-        return 1 if at_ball and self.speed_towards_goal() > self.min_goal_speed else -1
+        return 1 if at_ball and self.speed_towards_goal(state) > self.min_goal_speed else -1
