@@ -460,6 +460,13 @@ def _resumed_from(run_folder: Path) -> int:
     return 0
 
 
+def _monitor_rows(run_folder: Path) -> tuple[list[list[str]], int]:
+    """A run folder's first training Monitor file's episode rows (r, l, t, ...) and how many envs wrote one."""
+    monitors = sorted(run_folder.glob("*.monitor.csv"))
+    with open(monitors[0]) as f:
+        return [line.split(",") for line in f.readlines()[2:] if line.count(",") >= 2], len(monitors)
+
+
 def monitor_timeline(folder: Path) -> tuple[list[int], list[float]]:
     """
     Env steps (all envs) and training seconds at the end of each training episode of a cell, its sittings joined:
@@ -473,12 +480,10 @@ def monitor_timeline(folder: Path) -> tuple[list[int], list[float]]:
         keep = sum(1 for s in steps if s <= start)
         offset = times[keep - 1] if keep else 0.0
         steps, times = steps[:keep], times[:keep]
-        monitors = sorted(run.glob("*.monitor.csv"))
-        with open(monitors[0]) as f:
-            rows = [line.split(",") for line in f.readlines()[2:] if line.count(",") >= 2]
+        rows, n_envs = _monitor_rows(run)
         total = start
         for row in rows:
-            total += int(float(row[1])) * len(monitors)  # all envs step together
+            total += int(float(row[1])) * n_envs  # all envs step together
             steps.append(total)
             times.append(offset + float(row[2]))
     return steps, times
@@ -493,10 +498,7 @@ def training_seconds(folder: Path) -> float:
 def sitting_seconds(folder: Path) -> float:
     """How long the last sitting of a cell ran before it stopped: its training Monitor's last time."""
     runs = _run_folders(folder)
-    if not runs:
-        return 0.0
-    with open(sorted(runs[-1].glob("*.monitor.csv"))[0]) as f:
-        rows = [line.split(",") for line in f.readlines()[2:] if line.count(",") >= 2]
+    rows = _monitor_rows(runs[-1])[0] if runs else []
     return float(rows[-1][2]) if rows else 0.0
 
 
