@@ -10,7 +10,8 @@ same process, and credits your presses to what you saw (``sb3_cair.human``). The
 YAML entry of the algorithm (``-conf`` for another file) without its teacher: you are the teacher. On exit (the run's
 ``-n`` steps, or Ctrl-C) it saves, in ``<out>/<env>_<time>/``: the model (``model.zip``), the session
 (``session.jsonl``, every press and step, see :mod:`sb3_cair.human.session`), ``summary.json`` and ``summary.png``
-(feedback given over time, trust, success).
+(the presses and toggle holds, return and success per episode, pauses and stop-teaching, and trust when
+the learner has one).
 """
 
 from __future__ import annotations
@@ -19,16 +20,40 @@ import argparse
 import ast
 import datetime
 import json
+import math
 import os
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from sb3_cair.human.server import check_remote
+from sb3_cair.human.source import MAX_PACE
 from sb3_cair.human.teacher import PERSON_WINDOW
 
 ALGOS = ("cair", "dqn_tamer", "deep_tamer")
+#: ``learning_starts`` of a live session unless ``-params`` sets it: 200 steps are 20 s at 10 steps/s, so the first
+#: presses change what the person sees within about a minute (the shipped entries' 1,000 are 100 s).
+LIVE_LEARNING_STARTS = 200
+#: What the page says the task is and what the person teaches, by env id prefix.
+TASKS = {
+    "RobotPushMultiReach": "Robot Push Multi: the robot should push the ball to any of the four corner goals (the "
+    "episode ends when it gets there). Press good when it moves the ball towards a goal, bad otherwise.",
+    "RobotPushMulti": "Robot Push Multi: the robot should push the ball to any of the four corner goals and leave it "
+    "there. Press good when it moves the ball towards a goal (or leaves it at one), bad otherwise.",
+    "BipedalWalker": "BipedalWalker: the walker should walk to the right without falling. Press good when it moves "
+    "forward steadily, bad when it stumbles, stalls or falls.",
+}
+
+
+def task_line(env_id: str) -> str:
+    """The page's line about ``env_id`` (the longest matching prefix of :data:`TASKS`)."""
+    for prefix in sorted(TASKS, key=len, reverse=True):
+        if env_id.startswith(prefix):
+            return TASKS[prefix]
+    return f"{env_id}: press good when the agent does what you want, bad when it does not."
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -44,9 +69,24 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--port", type=int, default=8000, help="0: any free port")
     parser.add_argument("--listen-anywhere", action="store_true", help="allow a non-loopback --host (needs the token)")
+    parser.add_argument("--allowed-host", action="append", default=None, metavar="NAME",
+                        help="a name the page is reached by (Host header; default: loopback, or this machine's)")  # fmt: skip
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--out", default="teach_runs", help="folder for the run's files")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    try:  # refused here, in a line, before anything is imported or written
+        check_remote(args.host, args.listen_anywhere)
+    except ValueError as error:
+        parser.error(str(error))
+    lo, hi = args.window
+    if not 0 <= lo < hi:
+        parser.error(f"--window takes LO HI seconds with 0 <= LO < HI, got {lo} {hi}.")
+    return args
+
+
+def feedback_horizon(window: tuple[float, float]) -> int:
+    """The transitions back a press may be credited to: the window's far end at the fastest pace the page allows."""
+    return math.ceil(window[1] * MAX_PACE) + 2
 
 
 def hyperparameters(algo: str, env_id: str, conf_file: str | None, overrides: list[str]) -> dict[str, Any]:
@@ -81,6 +121,25 @@ def hyperparameters(algo: str, env_id: str, conf_file: str | None, overrides: li
     return entry
 
 
+def live_settings(algo: str, params: dict[str, Any], overridden: set[str], window: tuple[float, float]) -> dict[str, Any]:
+    """
+    The settings a live session changes from the YAML entry, unless ``-params`` gives them (``overridden``): a
+    ``learning_starts`` of at most :data:`LIVE_LEARNING_STARTS`, a ``feedback_horizon`` that holds the credit
+    window at the fastest pace (:func:`feedback_horizon`), and for DQN-TAMER ``h_from_start`` (H guides the robot
+    from the first step instead of SB3's uniformly random warm-up).
+    """
+    settings: dict[str, Any] = {}
+    if "learning_starts" not in overridden and int(params.get("learning_starts", 100)) > LIVE_LEARNING_STARTS:
+        settings["learning_starts"] = LIVE_LEARNING_STARTS
+    if "feedback_horizon" not in overridden:
+        horizon = max(int(params.get("feedback_horizon", 100)), feedback_horizon(window))
+        if horizon != params.get("feedback_horizon", 100):
+            settings["feedback_horizon"] = horizon
+    if algo in ("dqn_tamer", "deep_tamer") and "h_from_start" not in overridden and not params.get("h_from_start", False):
+        settings["h_from_start"] = True
+    return settings
+
+
 def make_env(env_id: str) -> Any:
     import gymnasium as gym
 
@@ -99,22 +158,56 @@ def summary_figure(history: dict[str, list], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    steps = np.asarray(history["step"])
-    for value, name, colour in ((1, "good", "tab:green"), (-1, "bad", "tab:red")):
-        axes[0].plot(steps, np.cumsum(np.asarray(history["feedback"]) == value), label=name, color=colour)
-    axes[0].set_ylabel("feedback steps (cumulative)")
-    axes[0].legend()
     trust = np.asarray(history["trust"], dtype=float)
-    if np.isfinite(trust).any():
-        axes[1].plot(steps, trust, color="tab:blue")
-    axes[1].set_ylabel("trust (mean over action dims)")
-    axes[2].plot(history["episode_end_step"], history["episode_success"], "o-", color="tab:purple")
+    has_trust = bool(np.isfinite(trust).any())
+    panels = 3 + has_trust
+    fig, axes = plt.subplots(panels, 1, figsize=(8, 2.4 * panels), sharex=True)
+    steps = np.asarray(history["step"])
+    presses = history["presses"]  # (step, value, mode) of every signal the person gave
+    for value, name, colour in ((1, "good", "tab:green"), (-1, "bad", "tab:red")):
+        at = [step for step, v, mode in presses if v == value and mode == "press"]
+        axes[0].step(at, np.arange(1, len(at) + 1), where="post", label=f"{name} presses ({len(at)})", color=colour)
+    for start, end, value in history["holds"]:  # toggle holds: one span each, not one count per step
+        axes[0].axvspan(start, end, color="tab:green" if value > 0 else "tab:red", alpha=0.15, lw=0)
+    axes[0].set_ylabel("presses (cumulative)")
+    axes[0].legend(loc="upper left", fontsize="small")
+    axes[1].plot(history["episode_end_step"], history["episode_return"], "o-", ms=3, color="tab:orange")
+    axes[1].set_ylabel("return per episode")
+    axes[2].plot(history["episode_end_step"], history["episode_success"], "o", ms=3, color="tab:purple")
     axes[2].set_ylabel("success at episode end")
-    axes[2].set_xlabel("env steps")
+    if has_trust:
+        axes[3].plot(steps, trust, color="tab:blue")
+        axes[3].set_ylabel("trust (mean over action dims)")
+    for step, kind in history["controls"]:  # pauses and stop-teaching, on every panel
+        if kind in ("pause", "stop_teaching"):
+            for axis in axes:
+                axis.axvline(step, color="grey" if kind == "pause" else "black", ls=":" if kind == "pause" else "--", lw=1)
+    axes[0].set_title("dotted: pause, dashed: stop teaching, shaded: toggle held", fontsize="small")
+    axes[-1].set_xlabel("env steps")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def history_from_session(session: Any) -> dict[str, list]:
+    """The presses, toggle holds and control events of a session record, as :func:`summary_figure` draws them."""
+    presses = [(int(p["step"]), int(p["value"]), p["mode"]) for p in session.presses]
+    holds: list[tuple[int, int, int]] = []
+    start: tuple[int, int] | None = None
+    for step, value, mode in presses:
+        if mode != "toggle":
+            continue
+        if start is not None:
+            holds.append((start[0], step, start[1]))
+        start = (step, value) if value != 0 else None
+    for record in session.controls:  # switching mode or stopping ends a hold
+        if start is not None and record["control"] in ("mode", "stop_teaching") and record["step"] >= start[0]:
+            holds.append((start[0], int(record["step"]), start[1]))
+            start = None
+    if start is not None:
+        holds.append((start[0], max(session.steps, default=start[0]), start[1]))
+    controls = [(int(c["step"]), c["control"]) for c in session.controls]
+    return {"presses": presses, "holds": holds, "controls": controls}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -122,7 +215,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parse_args(argv)
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from sb3_cair.human import FeedbackSource, HumanTeacher, SessionRecorder
+    from sb3_cair.human import FeedbackSource, HumanTeacher, SessionRecorder, load_session
     from sb3_cair.human.server import TeachingServer
     from sb3_cair.zoo import ALGORITHMS
 
@@ -130,6 +223,19 @@ def main(argv: list[str] | None = None) -> None:
     n_timesteps = int(args.n_timesteps if args.n_timesteps is not None else params.pop("n_timesteps", 100_000))
     params.pop("n_timesteps", None)
     policy = params.pop("policy", "MlpPolicy")
+    overridden = {override.partition(":")[0] for override in args.hyperparams}
+    live_defaults = live_settings(args.algo, params, overridden, tuple(args.window))
+    params.update(live_defaults)
+    if live_defaults:
+        print("Live-session settings (-params overrides them): "
+              + ", ".join(f"{k}={v}" for k, v in live_defaults.items()), flush=True)  # fmt: skip
+    starts = int(params.get("learning_starts", 100))
+    if n_timesteps <= starts:
+        warnings.warn(
+            f"-n {n_timesteps} ends the session before learning starts (learning_starts={starts}): the saved model will "
+            "have made no update. Give a larger -n, or -params learning_starts:<fewer>.",
+            stacklevel=1,
+        )
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.out) / f"{args.env}_{stamp}"
     run_dir.mkdir(parents=True, exist_ok=False)
@@ -147,7 +253,8 @@ def main(argv: list[str] | None = None) -> None:
     env = HumanTeacher(make_env(args.env), source, window=tuple(args.window), recorder=recorder, status=status)
     model = ALGORITHMS[args.algo](policy, env, seed=args.seed, verbose=0, **params)
     holder["model"] = model
-    history: dict[str, list] = {"step": [], "feedback": [], "trust": [], "episode_end_step": [], "episode_success": []}
+    history: dict[str, list] = {"step": [], "feedback": [], "trust": [], "episode_end_step": [], "episode_success": [],
+                                "episode_return": []}  # fmt: skip
 
     class Track(BaseCallback):
         def _on_step(self) -> bool:
@@ -159,9 +266,11 @@ def main(argv: list[str] | None = None) -> None:
             if done:
                 history["episode_end_step"].append(self.num_timesteps)
                 history["episode_success"].append(float(info.get("is_success", np.nan)))
+                history["episode_return"].append(float(info.get("episode", {}).get("r", np.nan)))
             return not source.closed
 
-    server = TeachingServer(source, host=args.host, port=args.port, allow_remote=args.listen_anywhere)
+    server = TeachingServer(source, host=args.host, port=args.port, allow_remote=args.listen_anywhere,
+                            task=task_line(args.env), allowed_hosts=args.allowed_host)  # fmt: skip
     url = server.start()
     print(f"Teach at {url}  (keys: k / up = good, j / down = bad, t = toggle mode, c = clear, space = pause)", flush=True)
     print(f"Saving to {run_dir} on exit (Ctrl-C stops early).", flush=True)
@@ -173,9 +282,9 @@ def main(argv: list[str] | None = None) -> None:
     finally:
         source.close()
         server.stop()
+        env.close()  # records what the person did after the last step
         recorder.close()
         model.save(run_dir / "model")
-        env.close()
         summary = {
             "env_id": args.env,
             "algo": args.algo,
@@ -188,13 +297,19 @@ def main(argv: list[str] | None = None) -> None:
             "success_rate_last_10": float(np.nanmean(history["episode_success"][-10:]))
             if history["episode_success"]
             else None,
-            "achieved_steps_per_second": env.achieved_pace,
+            "steps_per_second_asked": source.pace,
+            "achieved_steps_per_second": env.session_pace,  # the whole session's, pauses left out
+            "frame_gaps_over_0.25s": len(env.frame_gaps),
+            "longest_frame_gap_s": round(max(env.frame_gaps), 3) if env.frame_gaps else None,
             "frame_latency_ms_median": float(np.median(source.frame_latencies) * 1000) if source.frame_latencies else None,
+            "updates": int(getattr(model, "_n_updates", 0)),
+            "learning_starts": starts,
             "files": ["model.zip", "session.jsonl", "summary.png"],
         }
         (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
         if history["step"]:
-            summary_figure(history, run_dir / "summary.png")
+            session = load_session(run_dir / "session.jsonl")
+            summary_figure({**history, **history_from_session(session)}, run_dir / "summary.png")
         print(f"Saved {run_dir}: {json.dumps(summary)}", flush=True)
 
 

@@ -300,13 +300,27 @@ def test_remote_listening_needs_the_flag_and_a_token():
         TeachingServer(FeedbackSource(), host="0.0.0.0")
     server = TeachingServer(FeedbackSource(), host="0.0.0.0", allow_remote=True)
     assert server.token and f"token={server.token}" in server.url
+    loopback = TeachingServer(FeedbackSource())  # a token on loopback too: other web pages reach 127.0.0.1
+    assert loopback.token and loopback.token != server.token and f"token={loopback.token}" in loopback.url
 
 
-def _websocket_session(server_url: str, token: str | None = None):
+def _websocket_session(server_url: str, token: str | None = None, **kwargs):
+    """A websocket client of the page's server (``token``: given in the query; default: the one in ``server_url``)."""
     from websockets.sync.client import connect
 
+    if token is None and "token=" in server_url:
+        token = server_url.split("token=")[1]
     address = server_url.replace("http://", "ws://").split("?")[0] + "ws" + (f"?token={token}" if token else "")
-    return connect(address, open_timeout=5)
+    return connect(address, open_timeout=5, **kwargs)
+
+
+def _next_frame(ws) -> dict:
+    """The next frame's status line (the controls messages between frames skipped), its image bytes read too."""
+    while True:
+        message = json.loads(ws.recv(timeout=20))
+        if message["type"] == "frame":
+            assert isinstance(ws.recv(timeout=20), bytes)
+            return message
 
 
 def test_websocket_clients_token_disconnects_and_two_pages(tmp_path):
@@ -337,9 +351,9 @@ def test_websocket_clients_token_disconnects_and_two_pages(tmp_path):
             ws.recv(timeout=2)
         assert any("wrong token" in why for why in server.rejected)
         first, second = _websocket_session(url, "s3cret").__enter__(), _websocket_session(url, "s3cret").__enter__()
-        for ws in (first, second):  # both pages get frames: a status line, then the JPEG
-            status = json.loads(ws.recv(timeout=5))
-            assert status["type"] == "frame" and isinstance(ws.recv(timeout=5), bytes)
+        for ws in (first, second):  # both pages get the controls, then frames: a status line, then the JPEG
+            assert json.loads(ws.recv(timeout=5))["type"] == "controls"
+            assert _next_frame(ws)["step"] >= 0
         first.send(json.dumps({"type": "feedback", "value": 1}))
         second.send(json.dumps({"type": "feedback", "value": -1}))
         first.send("garbage")
@@ -380,8 +394,8 @@ def test_teach_command_trains_live_and_saves_model_session_and_summary(tmp_path)
     assert first.startswith("Teach at http://127.0.0.1:"), first
     url = first.split()[2]
     with _websocket_session(url) as ws:
-        while json.loads(ws.recv(timeout=20))["step"] < 20:  # frames (a status line, then the image) of the run
-            ws.recv(timeout=20)
+        while _next_frame(ws)["step"] < 20:  # frames (a status line, then the image) of the run
+            pass
         for value in (1, -1):
             ws.send(json.dumps({"type": "feedback", "value": value}))
             time.sleep(0.3)

@@ -1,7 +1,9 @@
 """
 The teaching page and its server: a Starlette app (served by uvicorn in a background thread) with the page at ``/``
-and a websocket at ``/ws`` that sends every new frame (a JSON status line, then the JPEG bytes) and receives the
-person's messages. Messages (JSON objects):
+and a websocket at ``/ws``. The websocket sends the session's controls (``{"type": "controls", "mode", "held",
+"paused", "steps_per_second", "teaching", "task"}``) on connect and whenever they change, every new frame (a JSON
+status line, then the JPEG bytes), and ``{"type": "ended"}`` when the run is over. It receives the person's
+messages (JSON objects):
 
 - ``{"type": "feedback", "value": 1 | -1}``: a press (in toggle mode it sets the held value);
 - ``{"type": "toggle", "value": 1 | -1 | 0}``: hold a value, or clear it (0);
@@ -9,33 +11,61 @@ person's messages. Messages (JSON objects):
   ``{"type": "pace", "steps_per_second": x}``; ``{"type": "stop_teaching"}``;
 - ``{"type": "shown", "seq": n}``: the page displayed frame ``n`` (for the frame latency).
 
-A message that is not JSON, of an unknown type or with a bad value is answered with ``{"type": "error", ...}``,
-logged and counted (:attr:`TeachingServer.rejected`); training never sees it. Several pages may be open at once:
-each gets every frame and each may teach (their signals are merged in arrival order, each tagged with its client).
-When the last page disconnects, a held toggle value is cleared (nobody is watching any more).
+A message that is not JSON, of an unknown type, too large or with a bad value is answered with
+``{"type": "error", ...}``, logged and counted (:attr:`TeachingServer.rejected`); training never sees it, and the
+handler never raises. Several pages may be open at once (up to ``max_pages``): each gets every frame and each may
+teach (their signals are merged in arrival order, each tagged with its client). When the last page disconnects, a
+held toggle value is cleared (nobody is watching any more).
 
-By default the server listens on 127.0.0.1 only. Listening elsewhere needs ``allow_remote=True``, and then every
-request must carry the session's token (``?token=...`` in the page's address, which :attr:`TeachingServer.url`
-includes); a wrong token gets HTTP 403 / websocket close 1008, logged.
+Only the person's own page can talk to the server, whatever the address it listens on:
+
+- **A token, always.** The printed address carries it (``?token=...``). The first page load sets it as an
+  ``HttpOnly``, ``SameSite=Strict`` cookie and the page removes it from the address bar, so reloads and reconnects
+  use the cookie. Requests without the token (cookie or query) get HTTP 403 (websocket: refused before the
+  handshake completes).
+- **Origin and Host checked.** A websocket whose ``Origin`` header is not the server's own origin is refused (other
+  web pages open in the same browser cannot drive the session). Every request's ``Host`` must be one of the
+  server's names (the loopback names, or the configured host), which stops DNS rebinding (HTTP 400).
+- **No framing, no foreign content:** ``X-Frame-Options: DENY`` and a Content-Security-Policy with
+  ``frame-ancestors 'none'`` and scripts only by the page's nonce.
+- **Limits:** message size (``max_message_bytes``), open pages (``max_pages``), presses waiting for a step
+  (:attr:`~sb3_cair.human.source.FeedbackSource.max_pending`) and the log of rejections (the last
+  :data:`REJECTED_KEPT`, all counted in :attr:`TeachingServer.rejected_count`).
+
+By default the server listens on 127.0.0.1 only. Listening elsewhere needs ``allow_remote=True``.
 """
 
 from __future__ import annotations
 
 import asyncio
+import hmac
 import ipaddress
 import json
 import logging
 import secrets
 import socket
 import threading
+from collections import deque
 from importlib import resources
-from typing import Any
+from typing import Any, ClassVar
+from urllib.parse import urlsplit
 
 from sb3_cair.human.source import FeedbackSource
 
 logger = logging.getLogger("sb3_cair.human")
 
 LOOPBACK = "127.0.0.1"
+LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1")
+#: The cookie that carries the session's token after the first page load (its name ends with the port: cookies are
+#: shared between the ports of one host, and two sessions must not overwrite each other's).
+COOKIE = "sb3_cair_teach"
+#: How many rejections :attr:`TeachingServer.rejected` keeps (all are counted), and how many are logged.
+REJECTED_KEPT, REJECTED_LOGGED = 200, 50
+#: The page's icon (a ball on a table), served without the token: it says nothing about the session.
+FAVICON = (
+    '<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 32 32"><rect width="32" height="32" rx="6" fill="#2c2f36"/>'
+    '<circle cx="16" cy="16" r="9" fill="#27ae60"/></svg>'
+)
 
 
 def _is_loopback(host: str) -> bool:
@@ -62,6 +92,67 @@ def page_html() -> str:
     return resources.files("sb3_cair.human").joinpath("page.html").read_text(encoding="utf-8")
 
 
+def check_remote(host: str, allow_remote: bool) -> None:
+    """Refuse a non-loopback ``host`` unless ``allow_remote`` (ValueError, saying what to do)."""
+    if not _is_loopback(host) and not allow_remote:
+        raise ValueError(
+            f"Listening on {host!r} lets other machines reach the teaching page: pass allow_remote=True "
+            "(--listen-anywhere on the command line); every request still needs the session's token."
+        )
+
+
+def _machine_names() -> list[str]:
+    """This machine's name and the addresses it resolves to (the names a remote page may use)."""
+    name = socket.gethostname()
+    try:
+        addresses = socket.gethostbyname_ex(name)[2]
+    except OSError:
+        addresses = []
+    return [name, socket.getfqdn(), *addresses]
+
+
+def _token_matches(candidate: Any, token: str) -> bool:
+    """Constant-time comparison that is False (never an error) for a non-string or non-ASCII candidate."""
+    if not isinstance(candidate, str):
+        return False
+    return hmac.compare_digest(candidate.encode("utf-8", "surrogatepass"), token.encode("utf-8"))
+
+
+def _reject_json_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number a page sends")
+
+
+class _SecurityHeaders:
+    """ASGI middleware: anti-framing and no-sniffing headers on every HTTP response (refusals included)."""
+
+    HEADERS: ClassVar[list[tuple[bytes, bytes]]] = [
+        (b"x-frame-options", b"DENY"),
+        (b"x-content-type-options", b"nosniff"),
+        (b"referrer-policy", b"no-referrer"),
+        (b"cache-control", b"no-store"),
+    ]
+
+    def __init__(self, app: Any):
+        self.app = app
+
+    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+
+        async def send_with_headers(message: dict) -> None:
+            if message["type"] == "http.response.start":
+                headers = list(message.get("headers", []))
+                names = {name.lower() for name, _ in headers}
+                headers += [(name, value) for name, value in self.HEADERS if name not in names]
+                if b"content-security-policy" not in names:
+                    headers.append((b"content-security-policy", b"default-src 'none'; frame-ancestors 'none'"))
+                message = {**message, "headers": headers}
+            await send(message)
+
+        await self.app(scope, receive, send_with_headers)
+
+
 class TeachingServer:
     """
     Serves the teaching page for ``source`` (see the module docstring).
@@ -69,8 +160,13 @@ class TeachingServer:
     :param source: the session's feedback source
     :param host: the address to listen on (127.0.0.1 by default)
     :param port: the port (0: any free one; :attr:`url` says which)
-    :param allow_remote: must be True to listen on anything but loopback; a token is then required
-    :param token: the token to require (default: none on loopback, a fresh random one otherwise)
+    :param allow_remote: must be True to listen on anything but loopback
+    :param token: the token to require (default: a fresh random one); :attr:`url` carries it
+    :param task: one line the page shows: what the task is and what the person is teaching
+    :param max_pages: pages open at once at most (a further one is told so and closed)
+    :param max_message_bytes: the largest message a page may send
+    :param allowed_hosts: the names the ``Host`` header may carry (default: the loopback names, or ``host`` and this
+        machine's name when listening elsewhere)
     """
 
     def __init__(
@@ -80,15 +176,27 @@ class TeachingServer:
         port: int = 0,
         allow_remote: bool = False,
         token: str | None = None,
+        task: str = "",
+        max_pages: int = 4,
+        max_message_bytes: int = 4096,
+        allowed_hosts: list[str] | None = None,
     ):
-        if not _is_loopback(host) and not allow_remote:
-            raise ValueError(
-                f"Listening on {host!r} lets other machines reach the teaching page: pass allow_remote=True "
-                "(--listen-anywhere on the command line); every request then needs the session's token."
-            )
+        check_remote(host, allow_remote)
+        if token is not None and (not isinstance(token, str) or not token.isascii() or not token.strip()):
+            raise ValueError(f"token must be a non-empty ASCII string, got {token!r}.")
+        for name, value in (("max_pages", max_pages), ("max_message_bytes", max_message_bytes)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}.")
         self.source, self.host, self.port = source, host, int(port)
-        self.token = token if token is not None else (secrets.token_urlsafe(16) if not _is_loopback(host) else None)
-        self.rejected: list[str] = []  # why each rejected message or connection was rejected
+        self.token = token if token is not None else secrets.token_urlsafe(16)
+        self.task = str(task)
+        self.max_pages, self.max_message_bytes = max_pages, max_message_bytes
+        if allowed_hosts is None:
+            allowed_hosts = list(LOOPBACK_NAMES) if _is_loopback(host) else [host, *_machine_names(), *LOOPBACK_NAMES]
+            allowed_hosts = [h for h in allowed_hosts if h not in ("0.0.0.0", "::")]
+        self.allowed_hosts = [h.strip("[]").lower() for h in allowed_hosts]
+        self.rejected: deque[str] = deque(maxlen=REJECTED_KEPT)  # why each of the latest rejections was rejected
+        self.rejected_count = 0
         self.clients: set[str] = set()
         self._server: Any = None
         self._thread: threading.Thread | None = None
@@ -98,27 +206,52 @@ class TeachingServer:
     def app(self) -> Any:
         _require_server_packages()
         from starlette.applications import Starlette
+        from starlette.middleware import Middleware
+        from starlette.middleware.trustedhost import TrustedHostMiddleware
         from starlette.requests import Request
-        from starlette.responses import HTMLResponse, PlainTextResponse
+        from starlette.responses import HTMLResponse, PlainTextResponse, Response
         from starlette.routing import Route, WebSocketRoute
         from starlette.websockets import WebSocket
 
         async def page(request: Request) -> Any:
-            if not self._authorized(request.query_params.get("token")):
-                self._reject(f"page request from {request.client.host if request.client else '?'}: wrong token")
-                return PlainTextResponse("wrong or missing token: open the address the teaching command printed", 403)
-            return HTMLResponse(page_html())
+            where = request.client.host if request.client else "?"
+            if not self._authorized(request.query_params.get("token"), request.cookies.get(self.cookie)):
+                self._reject(f"page request from {where}: no or wrong token")
+                return PlainTextResponse(
+                    "This teaching session needs its token: open the address the teaching command printed "
+                    "(http://...?token=...).",
+                    403,
+                )
+            nonce = secrets.token_urlsafe(12)
+            html = page_html().replace("<script>", f'<script nonce="{nonce}">', 1)
+            csp = (
+                f"default-src 'none'; script-src 'nonce-{nonce}'; style-src 'unsafe-inline'; img-src 'self' blob:; "
+                f"connect-src 'self' ws://{request.headers.get('host', '')}; "
+                "frame-ancestors 'none'; base-uri 'none'; form-action 'none'"
+            )
+            response = HTMLResponse(html, headers={"Content-Security-Policy": csp})
+            response.set_cookie(self.cookie, self.token, httponly=True, samesite="strict", path="/")
+            return response
+
+        async def favicon(request: Request) -> Any:
+            return Response(FAVICON, media_type="image/svg+xml")
 
         async def websocket(ws: WebSocket) -> None:
             client = f"{ws.client.host}:{ws.client.port}" if ws.client else "?"
-            if not self._authorized(ws.query_params.get("token")):
-                self._reject(f"websocket from {client}: wrong token")
-                await ws.close(code=1008)
+            why = self._refuse_websocket(ws.headers.get("origin"), ws.query_params.get("token"), ws.cookies.get(self.cookie))
+            if why is not None:
+                self._reject(f"websocket from {client}: {why}")
+                await ws.close(code=1008)  # before accepting: the handshake gets HTTP 403
                 return
             await ws.accept()
+            if len(self.clients) >= self.max_pages:
+                refusal = self._reject(f"websocket from {client}: {self.max_pages} pages are open already")
+                await ws.send_text(json.dumps({**refusal, "fatal": True}))
+                await ws.close(code=1008)
+                return
             self.clients.add(client)
             logger.info("teaching page connected: %s (%d open)", client, len(self.clients))
-            sender = asyncio.create_task(self._send_frames(ws))
+            sender = asyncio.create_task(self._send_updates(ws))
             try:
                 while True:
                     message = await ws.receive()
@@ -136,34 +269,81 @@ class TeachingServer:
                 if not self.clients and self.source.held != 0:
                     self.source.toggle(0, client="server: last page closed")
 
-        return Starlette(routes=[Route("/", page), WebSocketRoute("/ws", websocket)])
+        routes = [Route("/", page), Route("/favicon.svg", favicon), WebSocketRoute("/ws", websocket)]
+        app = Starlette(routes=routes, middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=self.allowed_hosts)])
+        return _SecurityHeaders(app)
 
-    def _authorized(self, token: str | None) -> bool:
-        return self.token is None or (token is not None and secrets.compare_digest(token, self.token))
+    @property
+    def cookie(self) -> str:
+        """The name of the cookie that carries the token (one per port)."""
+        return f"{COOKIE}_{self.port}"
+
+    def _authorized(self, *candidates: Any) -> bool:
+        return any(_token_matches(candidate, self.token) for candidate in candidates)
+
+    def _origin_allowed(self, origin: str) -> bool:
+        try:
+            parts = urlsplit(origin)
+            port = parts.port
+        except ValueError:
+            return False
+        return parts.scheme == "http" and (parts.hostname or "") in self.allowed_hosts and port == self.port
+
+    def _refuse_websocket(self, origin: str | None, *tokens: Any) -> str | None:
+        """Why a websocket handshake is refused (None: it is not). Browsers always send Origin; other clients need not."""
+        if origin is not None and not self._origin_allowed(origin):
+            return f"foreign Origin {origin[:100]!r}"
+        if not self._authorized(*tokens):
+            return "no or wrong token"
+        return None
 
     def _reject(self, why: str) -> dict[str, str]:
         self.rejected.append(why)
-        logger.warning("teaching page: rejected %s", why)
+        self.rejected_count += 1
+        if self.rejected_count <= REJECTED_LOGGED:
+            logger.warning("teaching page: rejected %s", why)
+        elif self.rejected_count == REJECTED_LOGGED + 1:
+            logger.warning("teaching page: more than %d rejections; counted from now on, not logged", REJECTED_LOGGED)
         return {"type": "error", "message": why}
 
-    async def _send_frames(self, ws: Any) -> None:
-        last = -1
+    def _controls_message(self) -> dict[str, Any]:
+        return {"type": "controls", **self.source.controls(), "task": self.task}
+
+    async def _send_updates(self, ws: Any) -> None:
+        """The controls on connect and on each change, every new frame, and "ended" once the run is over."""
+        seq, version = -1, -1
         while True:
+            if self.source.controls_version != version:
+                version = self.source.controls_version
+                await ws.send_text(json.dumps(self._controls_message()))
+            if self.source.closed:
+                await ws.send_text(json.dumps({"type": "ended"}))
+                await ws.close(code=1000)
+                return
             frame = self.source.latest()
-            if frame is not None and frame.seq != last:
-                last = frame.seq
+            if frame is not None and frame.seq != seq:
+                seq = frame.seq
                 await ws.send_text(json.dumps({"type": "frame", "seq": frame.seq, **frame.status}))
                 await ws.send_bytes(frame.data)
-            await asyncio.sleep(0.004)
+            await asyncio.to_thread(self.source.wait_for_update, seq, version, 0.5)
 
     def handle(self, text: str | None, client: str = "", binary: bool = False) -> dict[str, Any] | None:
         """Act on one message from a page; returns the reply (an error) or None. Never raises."""
+        try:
+            return self._handle(text, client, binary)
+        except Exception as error:  # whatever a page sends, the session goes on
+            return self._reject(f"message from {client} could not be handled ({type(error).__name__})")
+
+    def _handle(self, text: str | None, client: str, binary: bool) -> dict[str, Any] | None:
         if binary or text is None:
             return self._reject(f"binary message from {client}: messages are JSON text")
+        if len(text) > self.max_message_bytes:
+            return self._reject(f"message from {client} of {len(text)} characters: at most {self.max_message_bytes}")
         try:
-            message = json.loads(text)
-        except json.JSONDecodeError:
-            return self._reject(f"message from {client} is not JSON: {text[:80]!r}")
+            message = json.loads(text, parse_constant=_reject_json_constant)
+        except (ValueError, RecursionError) as error:  # not JSON, too deep, an integer of thousands of digits
+            why = error.msg if isinstance(error, json.JSONDecodeError) else str(error)[:80] or type(error).__name__
+            return self._reject(f"message from {client} is not JSON a page sends ({why}): {text[:80]!r}")
         if not isinstance(message, dict):
             return self._reject(f"message from {client} is not a JSON object: {text[:80]!r}")
         kind = message.get("type")
@@ -173,39 +353,49 @@ class TeachingServer:
             elif kind == "toggle":
                 self.source.toggle(message.get("value"), client)  # type: ignore[arg-type]
             elif kind == "mode":
-                self.source.set_mode(message.get("mode"))  # type: ignore[arg-type]
+                self.source.set_mode(message.get("mode"), client)  # type: ignore[arg-type]
             elif kind == "pause":
-                self.source.pause()
+                self.source.pause(client)
             elif kind == "resume":
-                self.source.resume()
+                self.source.resume(client)
             elif kind == "pace":
-                self.source.set_pace(message.get("steps_per_second"))  # type: ignore[arg-type]
+                self.source.set_pace(message.get("steps_per_second"), client)  # type: ignore[arg-type]
             elif kind == "stop_teaching":
-                self.source.stop_teaching()
+                self.source.stop_teaching(client)
             elif kind == "shown":
                 seq = message.get("seq")
                 if not isinstance(seq, int) or isinstance(seq, bool):
-                    raise ValueError(f"seq must be an integer, got {seq!r}")
+                    raise ValueError(f"seq must be an integer, got {str(seq)[:40]!r}")
                 self.source.frame_shown(seq)
             else:
-                return self._reject(f"message from {client} of unknown type {kind!r}")
+                return self._reject(f"message from {client} of unknown type {str(kind)[:40]!r}")
         except ValueError as error:
-            return self._reject(f"message {kind!r} from {client}: {error}")
+            return self._reject(f"message {str(kind)[:40]!r} from {client}: {str(error)[:200]}")
         return None
 
     # ------------------------------------------------------------------ running
 
     @property
     def url(self) -> str:
-        """The page's address (with the token when one is required)."""
+        """The page's address, with the token."""
         host = self.host if _is_loopback(self.host) or self.host not in ("0.0.0.0", "::") else socket.gethostname()
-        return f"http://{host}:{self.port}/" + (f"?token={self.token}" if self.token else "")
+        if ":" in host:
+            host = f"[{host}]"
+        return f"http://{host}:{self.port}/?token={self.token}"
 
     def start(self, timeout: float = 10.0) -> str:
         """Serve in a background thread; returns :attr:`url` once the server listens."""
         import uvicorn
 
-        config = uvicorn.Config(self.app(), host=self.host, port=self.port, log_level="warning", ws="websockets-sansio")
+        config = uvicorn.Config(
+            self.app(),
+            host=self.host,
+            port=self.port,
+            log_level="warning",
+            ws="websockets-sansio",
+            ws_max_size=self.max_message_bytes,
+            limit_concurrency=self.max_pages + 8,
+        )
         self._server = uvicorn.Server(config)
         self._thread = threading.Thread(target=self._server.run, name="sb3-cair-teaching-page", daemon=True)
         self._thread.start()

@@ -2,13 +2,16 @@
 Recorded teaching sessions: one JSON-lines file per session, written as it happens (a crash or Ctrl-C loses at most
 the line being written), and two ways to use it again.
 
-Format (``format`` 1), one JSON object a line:
+Format (``format`` 2; format 1, without control records, is read too), one JSON object a line:
 
-- the first line, ``{"type": "session", "format": 1, "env_id": ..., "window": [lo, hi], "steps_per_second": ...,
+- the first line, ``{"type": "session", "format": 2, "env_id": ..., "window": [lo, hi], "steps_per_second": ...,
   "feedback_key": ..., "started_at": <ISO wall time>, "clock_start": <source clock at the start>, ...}``;
 - ``{"type": "press", "time": t, "value": v, "mode": "press" | "toggle", "client": ..., "step": k, "episode": e}``
   for every signal the person gave (a toggle's 0 is a clear); ``"type": "dropped"`` for a press that named no
   shown transition (before the first frame, or about a reset frame only);
+- ``{"type": "control", "time": t, "control": "pause" | "resume" | "pace" | "mode" | "stop_teaching", "value": v,
+  "client": ..., "step": k, "episode": e}`` for every change of the session's controls (``value``: the pace or the
+  mode; ``step``: the transitions so far when the learner saw it);
 - ``{"type": "reset", "episode": e, "shown_at": s}`` when an episode starts (its first frame belongs to no
   transition);
 - ``{"type": "step", "step": k, "episode": e, "shown_at": s, "feedback": v, "steps_ago": [...], "weights": [...],
@@ -38,9 +41,10 @@ import gymnasium as gym
 import numpy as np
 
 from sb3_cair.common.feedback import FEEDBACK_KEY, steps_ago_key, weights_key
-from sb3_cair.human.source import Press
+from sb3_cair.human.source import Control, Press
 
-FORMAT = 1
+FORMAT = 2
+READS = (1, 2)
 
 
 def _jsonable(value: Any) -> Any:
@@ -91,6 +95,10 @@ class SessionRecorder:
         self._write({"type": "press", "time": self._time(press.time), "value": press.value, "mode": press.mode,
                      "client": press.client, "step": step, "episode": episode})  # fmt: skip
 
+    def control(self, event: Control, step: int, episode: int) -> None:
+        self._write({"type": "control", "time": self._time(event.time), "control": event.kind, "value": event.value,
+                     "client": event.client, "step": step, "episode": episode})  # fmt: skip
+
     def reset(self, episode: int, shown_at: float) -> None:
         self._write({"type": "reset", "episode": episode, "shown_at": self._time(shown_at)})
 
@@ -107,6 +115,10 @@ class SessionRecorder:
                      "feedback": feedback, "steps_ago": list(steps_ago), "weights": [round(w, 9) for w in weights],
                      "press_time": self._time(press.time if press else None), **transition})  # fmt: skip
 
+    @property
+    def closed(self) -> bool:
+        return self._file is None
+
     def close(self) -> None:
         if self._file is not None:
             self._file.close()
@@ -120,13 +132,21 @@ class SessionRecorder:
 
 
 class Session:
-    """A session file read back: ``header``, ``presses`` (with ``dropped``), ``resets``, ``steps`` (by step index), and
-    ``frames``: every frame shown, in the order shown, as (time, transition index, or None for an episode's first)."""
+    """A session file read back: ``header``, ``presses`` (with ``dropped``), ``resets``, ``steps`` (by step index),
+    ``controls`` (pause, resume, pace, mode and stop-teaching events, in order) and ``frames``: every frame shown, in
+    the order shown, as (time, transition index, or None for an episode's first)."""
 
     def __init__(
-        self, header: dict[str, Any], presses: list[dict], dropped: list[dict], steps: dict[int, dict], resets: list[dict]
+        self,
+        header: dict[str, Any],
+        presses: list[dict],
+        dropped: list[dict],
+        steps: dict[int, dict],
+        resets: list[dict],
+        controls: list[dict] | None = None,
     ):
         self.header, self.presses, self.dropped, self.steps, self.resets = header, presses, dropped, steps, resets
+        self.controls: list[dict] = controls if controls is not None else []
         self.frames: list[tuple[float, int | None]] = []
 
     @property
@@ -161,6 +181,7 @@ def load_session(path: str | os.PathLike) -> Session:
     header: dict[str, Any] | None = None
     presses: list[dict] = []
     dropped: list[dict] = []
+    controls: list[dict] = []
     resets: list[dict] = []
     steps: dict[int, dict] = {}
     frames: list[tuple[float, int | None]] = []
@@ -169,13 +190,17 @@ def load_session(path: str | os.PathLike) -> Session:
         if header is None:
             if kind != "session":
                 raise ValueError(f"{path}:{number}: a session file starts with its 'session' line, found {kind!r}.")
-            if record.get("format") != FORMAT:
-                raise ValueError(f"{path} is a session of format {record.get('format')!r}; this version reads {FORMAT}.")
+            if record.get("format") not in READS:
+                raise ValueError(
+                    f"{path} is a session of format {record.get('format')!r}; this version reads formats {READS}."
+                )
             header = record
         elif kind == "press":
             presses.append(record)
         elif kind == "dropped":
             dropped.append(record)
+        elif kind == "control":
+            controls.append(record)
         elif kind == "reset":
             resets.append(record)
             frames.append((record["shown_at"], None))
@@ -187,7 +212,7 @@ def load_session(path: str | os.PathLike) -> Session:
             raise ValueError(f"{path}:{number}: unknown record type {kind!r}.")
     if header is None:
         raise ValueError(f"{path} is empty: not a session file.")
-    session = Session(header, presses, dropped, steps, resets)
+    session = Session(header, presses, dropped, steps, resets, controls)
     session.frames = frames
     return session
 

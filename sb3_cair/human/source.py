@@ -4,8 +4,9 @@ other input) writes to and :class:`~sb3_cair.human.teacher.HumanTeacher` reads f
 the other.
 
 It holds the person's presses (each time-stamped on arrival with the source's clock), the toggle state (the value
-held until changed or cleared), the session's controls (pause, pace, "stop teaching"), and what the page shows
-(the latest frame and the step, episode, return and trust).
+held until changed or cleared), the session's controls (pause, pace, mode, "stop teaching", each change logged as a
+:class:`Control` for the session record), and what the page shows (the latest frame and the step, episode, return
+and trust). A page's server waits on :meth:`FeedbackSource.wait_for_update` for the next frame or control change.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ from typing import Any
 MODES = ("press", "toggle")
 #: The pace limits the controls accept (steps per second).
 MIN_PACE, MAX_PACE = 0.5, 60.0
+#: Presses waiting for a step at most (beyond it a press is refused: the robot is that far behind the person).
+MAX_PENDING = 256
 
 
 @dataclass(frozen=True)
@@ -29,6 +32,17 @@ class Press:
     time: float
     value: int
     mode: str  # "press" or "toggle"
+    client: str = ""
+
+
+@dataclass(frozen=True)
+class Control:
+    """A change of the session's controls at ``time`` (source clock): ``kind`` is ``"pause"``, ``"resume"``,
+    ``"pace"`` (``value``: steps per second), ``"mode"`` (``value``: the mode) or ``"stop_teaching"``."""
+
+    time: float
+    kind: str
+    value: Any = None
     client: str = ""
 
 
@@ -65,11 +79,20 @@ class FeedbackSource:
 
     :param steps_per_second: the pace the environment steps at (adjustable while running, :meth:`set_pace`)
     :param clock: the clock presses and frames are stamped with (``time.monotonic``; tests give their own)
+    :param max_pending: presses waiting for a step at most; a press beyond it is refused (ValueError)
     """
 
-    def __init__(self, steps_per_second: float = 10.0, clock: Callable[[], float] = time.monotonic):
+    def __init__(
+        self, steps_per_second: float = 10.0, clock: Callable[[], float] = time.monotonic, max_pending: int = MAX_PENDING
+    ):
+        if isinstance(max_pending, bool) or not isinstance(max_pending, int) or max_pending < 1:
+            raise ValueError(f"max_pending must be a positive integer, got {max_pending!r}")
         self.clock = clock
+        self.max_pending = max_pending
         self._lock = threading.Lock()
+        self._changed = threading.Condition(self._lock)  # notified on every new frame and control change
+        self._controls_version = 0
+        self._events: list[Control] = []  # every control change, for the session record (taken with take_events)
         self._presses: deque[Press] = deque()
         self._held = 0
         self._mode = "press"
@@ -92,6 +115,10 @@ class FeedbackSource:
         with self._lock:
             press = Press(self.clock(), value, "press", client)
             if self._teaching:
+                if len(self._presses) >= self.max_pending:
+                    raise ValueError(
+                        f"{len(self._presses)} presses are waiting for the robot's next steps: wait for it to catch up"
+                    )
                 self._presses.append(press)
                 self._log.append(press)
         return press
@@ -102,11 +129,20 @@ class FeedbackSource:
         with self._lock:
             press = Press(self.clock(), value, "toggle", client)
             if self._teaching:
+                if value != self._held:
+                    self._controls_version += 1
+                    self._changed.notify_all()
                 self._held = value
                 self._log.append(press)
         return press
 
-    def set_mode(self, mode: str) -> None:
+    def _control(self, kind: str, value: Any = None, client: str = "") -> None:
+        """Log a control change and wake the pages' senders (the caller holds the lock)."""
+        self._events.append(Control(self.clock(), kind, value, client))
+        self._controls_version += 1
+        self._changed.notify_all()
+
+    def set_mode(self, mode: str, client: str = "") -> None:
         """``"press"`` (one signal per key press) or ``"toggle"`` (the last value is held); switching clears the held value."""
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -115,29 +151,45 @@ class FeedbackSource:
                 self._mode = mode
                 if self._held != 0:
                     self._held = 0
-                    self._log.append(Press(self.clock(), 0, "toggle"))
+                    self._log.append(Press(self.clock(), 0, "toggle", client))
+                self._control("mode", mode, client)
 
-    def set_pace(self, steps_per_second: float) -> None:
-        self._pace = check_pace(steps_per_second)
+    def set_pace(self, steps_per_second: float, client: str = "") -> None:
+        pace = check_pace(steps_per_second)
+        with self._lock:
+            if pace != self._pace:
+                self._pace = pace
+                self._control("pace", pace, client)
 
-    def pause(self) -> None:
-        self._unpaused.clear()
+    def pause(self, client: str = "") -> None:
+        with self._lock:
+            if self._unpaused.is_set():
+                self._unpaused.clear()
+                self._control("pause", None, client)
 
-    def resume(self) -> None:
-        self._unpaused.set()
+    def resume(self, client: str = "") -> None:
+        with self._lock:
+            if not self._unpaused.is_set():
+                self._unpaused.set()
+                self._control("resume", None, client)
 
-    def stop_teaching(self) -> None:
+    def stop_teaching(self, client: str = "") -> None:
         """The person stops: from now on the learner hears silence and trains on the reward alone."""
         with self._lock:
-            self._teaching = False
-            self._presses.clear()
-            self._held = 0
-        self.resume()
+            if self._teaching:
+                self._teaching = False
+                self._presses.clear()
+                self._held = 0
+                self._control("stop_teaching", None, client)
+        self.resume(client)
 
     def close(self) -> None:
         """The session ends: nothing blocks on the source any more."""
-        self._closed = True
-        self.resume()
+        with self._lock:
+            self._closed = True
+            self._controls_version += 1
+            self._changed.notify_all()
+        self.resume("server: session ended")
 
     # ------------------------------------------------------------------ the learner's side
 
@@ -166,11 +218,14 @@ class FeedbackSource:
     def closed(self) -> bool:
         return self._closed
 
-    def wait_while_paused(self) -> None:
-        """Block while the session is paused (returns at once otherwise, or once closed)."""
+    def wait_while_paused(self) -> bool:
+        """Block while the session is paused (returns at once otherwise, or once closed); returns whether it waited."""
+        waited = False
         while not self._unpaused.wait(timeout=0.2):
+            waited = True
             if self._closed:
-                return
+                break
+        return waited
 
     def take_presses(self) -> list[Press]:
         """The presses that arrived since the last call, oldest first."""
@@ -185,6 +240,12 @@ class FeedbackSource:
             log, self._log = self._log, []
         return log
 
+    def take_events(self) -> list[Control]:
+        """Every control change (pause, resume, pace, mode, stop teaching) since the last call, for the session record."""
+        with self._lock:
+            events, self._events = self._events, []
+        return events
+
     # ------------------------------------------------------------------ the page's side
 
     def publish(self, data: bytes, status: dict[str, Any]) -> Frame:
@@ -192,10 +253,29 @@ class FeedbackSource:
         with self._lock:
             seq = self._frame.seq + 1 if self._frame is not None else 0
             self._frame = Frame(data, seq, self.clock(), dict(status))
+            self._changed.notify_all()
             return self._frame
 
     def latest(self) -> Frame | None:
         return self._frame
+
+    @property
+    def controls_version(self) -> int:
+        """A counter that changes with every control change (mode, held value, pause, pace, teaching, closing)."""
+        return self._controls_version
+
+    def wait_for_update(self, frame_seq: int, controls_version: int, timeout: float) -> bool:
+        """
+        Block until a frame newer than ``frame_seq`` is published, the controls differ from ``controls_version``,
+        or ``timeout`` seconds pass. Returns whether something changed.
+        """
+
+        def changed() -> bool:
+            frame = self._frame
+            return self._controls_version != controls_version or (frame is not None and frame.seq != frame_seq)
+
+        with self._changed:
+            return self._changed.wait_for(changed, timeout=timeout)
 
     def frame_shown(self, seq: int) -> None:
         """A page reports that it displayed frame ``seq``: its latency is recorded (for the current frame only)."""

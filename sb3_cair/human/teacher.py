@@ -28,6 +28,8 @@ from sb3_cair.common.feedback import FEEDBACK_KEY, steps_ago_key, weights_key
 from sb3_cair.human.source import FeedbackSource, Press
 
 PERSON_WINDOW = (0.1, 0.8)
+#: A gap between two frames longer than this is recorded in :attr:`HumanTeacher.frame_gaps` (a visible freeze).
+GAP_REPORTED = 0.25
 
 
 def encode_jpeg(frame: np.ndarray, quality: int = 80) -> bytes:
@@ -87,13 +89,18 @@ class HumanTeacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._pending: deque[Press] = deque()
         self._last_step_at: float | None = None
         self._step_times: deque[float] = deque(maxlen=50)
+        # The pace the person saw: seconds between consecutive steps, pauses left out.
+        self.paced_steps, self.paced_seconds = 0, 0.0
+        self._last_frame_at: float | None = None
+        self.frame_gaps: list[float] = []  # seconds between consecutive frames over GAP_REPORTED, pauses left out
         self._last_obs: Any = None
         self._last_info: dict[str, Any] = {}
 
     # ------------------------------------------------------------------ stepping
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        self.source.wait_while_paused()
+        if self.source.wait_while_paused():
+            self._paused_since_last_step()
         obs, info = self.env.reset(seed=seed, options=options)
         self.episode += 1
         self.episode_return = 0.0
@@ -104,7 +111,8 @@ class HumanTeacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return obs, info
 
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
-        self.source.wait_while_paused()
+        if self.source.wait_while_paused():
+            self._paused_since_last_step()
         self._keep_pace()
         obs, reward, terminated, truncated, info = self.env.step(action)
         assert self.key not in info, f"info already has a {self.key!r} key: two teachers write the same key"
@@ -134,11 +142,29 @@ class HumanTeacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
                 terminated=bool(terminated),
                 truncated=bool(truncated),
             )
-        for signal in self.source.take_log():  # taken every step, so it never grows without a recorder
-            if self.recorder is not None:
-                self.recorder.press(signal, step=self.transitions, episode=self.episode)
+        self._record_signals()
         self._last_obs = obs
         return obs, reward, terminated, truncated, info
+
+    def _record_signals(self) -> None:
+        """The person's signals and the control changes since the last step, to the recorder (taken every step, so
+        neither log grows without one)."""
+        signals, events = self.source.take_log(), self.source.take_events()
+        if self.recorder is not None:
+            for signal in signals:
+                self.recorder.press(signal, step=self.transitions, episode=self.episode)
+            for event in events:
+                self.recorder.control(event, step=self.transitions, episode=self.episode)
+
+    def close(self) -> None:
+        if self.recorder is None or not getattr(self.recorder, "closed", False):
+            self._record_signals()  # what the person did after the last step (a pause, stop teaching) is kept too
+        super().close()
+
+    def _paused_since_last_step(self) -> None:
+        """A pause is not slowness: the interval across it counts in no pace and no frame gap."""
+        self._last_step_at = self._last_frame_at = None
+        self._step_times.clear()
 
     def _keep_pace(self) -> None:
         now = self.source.clock()
@@ -147,16 +173,23 @@ class HumanTeacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
             if wait > 0:
                 self.sleep(wait)
                 now = self.source.clock()
+            self.paced_steps += 1
+            self.paced_seconds += now - self._last_step_at
         self._last_step_at = now
         self._step_times.append(now)
 
     @property
     def achieved_pace(self) -> float | None:
-        """Steps per second over the last (up to) 50 steps."""
+        """Steps per second over the last (up to) 50 steps since the last pause."""
         if len(self._step_times) < 2:
             return None
         span = self._step_times[-1] - self._step_times[0]
         return (len(self._step_times) - 1) / span if span > 0 else None
+
+    @property
+    def session_pace(self) -> float | None:
+        """Steps per second over the whole session, pauses left out: the pace the person saw."""
+        return self.paced_steps / self.paced_seconds if self.paced_seconds > 0 else None
 
     # ------------------------------------------------------------------ credit
 
@@ -208,6 +241,9 @@ class HumanTeacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
             status.update(self.status_fn())
         data = self.encode(np.asarray(frame)) if frame is not None else b""
         shown_at = self.source.publish(data, status).published_at
+        if self._last_frame_at is not None and shown_at - self._last_frame_at > GAP_REPORTED:
+            self.frame_gaps.append(shown_at - self._last_frame_at)
+        self._last_frame_at = shown_at
         self._shown.append((shown_at, transition))
         horizon = shown_at - self.window[1] - 1.0
         while len(self._shown) > 1 and self._shown[1][0] < horizon:  # keep the frame on screen at the horizon
