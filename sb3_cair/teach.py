@@ -23,7 +23,6 @@ import json
 import math
 import os
 import sys
-import warnings
 from pathlib import Path
 from typing import Any
 
@@ -57,7 +56,9 @@ def task_line(env_id: str) -> str:
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m sb3_cair.teach", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--env", required=True, help="a registered env id (it must render rgb_array frames)")
     parser.add_argument("--algo", default="cair", choices=ALGOS)
     parser.add_argument("-conf", "--conf-file", default=None, help="a shipped hyperparameter file by name, or a path")
@@ -74,14 +75,24 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--out", default="teach_runs", help="folder for the run's files")
     args = parser.parse_args(argv)
-    try:  # refused here, in a line, before anything is imported or written
+    try:  # refused here, in one line, before the learner is imported or anything is written
         check_remote(args.host, args.listen_anywhere)
+        lo, hi = args.window
+        if not 0 <= lo < hi:
+            raise ValueError(f"--window takes LO HI seconds with 0 <= LO < HI, got {lo} {hi}.")
     except ValueError as error:
-        parser.error(str(error))
-    lo, hi = args.window
-    if not 0 <= lo < hi:
-        parser.error(f"--window takes LO HI seconds with 0 <= LO < HI, got {lo} {hi}.")
+        raise SystemExit(f"{parser.prog}: error: {error}") from None
     return args
+
+
+def short_session_warning(n_timesteps: int, learning_starts: int) -> str | None:
+    """The warning for a session that ends before the learner makes its first update (None if it does not)."""
+    if n_timesteps > learning_starts:
+        return None
+    return (
+        f"-n {n_timesteps} ends the session before learning starts (learning_starts={learning_starts}): the saved "
+        "model will have made no update. Give a larger -n, or -params learning_starts:<fewer>."
+    )
 
 
 def feedback_horizon(window: tuple[float, float]) -> int:
@@ -230,12 +241,9 @@ def main(argv: list[str] | None = None) -> None:
         print("Live-session settings (-params overrides them): "
               + ", ".join(f"{k}={v}" for k, v in live_defaults.items()), flush=True)  # fmt: skip
     starts = int(params.get("learning_starts", 100))
-    if n_timesteps <= starts:
-        warnings.warn(
-            f"-n {n_timesteps} ends the session before learning starts (learning_starts={starts}): the saved model will "
-            "have made no update. Give a larger -n, or -params learning_starts:<fewer>.",
-            stacklevel=1,
-        )
+    short = short_session_warning(n_timesteps, starts)
+    if short is not None:
+        print(f"Warning: {short}", file=sys.stderr, flush=True)
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     run_dir = Path(args.out) / f"{args.env}_{stamp}"
     run_dir.mkdir(parents=True, exist_ok=False)

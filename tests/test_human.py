@@ -330,7 +330,7 @@ def test_websocket_clients_token_disconnects_and_two_pages(tmp_path):
     from websockets.exceptions import InvalidStatus
 
     source = FeedbackSource(steps_per_second=30)
-    server = TeachingServer(source, token="s3cret")
+    server = TeachingServer(source, token="s3cret", hold_grace=1.5)
     url = server.start()
     env = HumanTeacher(Ticker(), source)
     stop = threading.Event()
@@ -350,7 +350,9 @@ def test_websocket_clients_token_disconnects_and_two_pages(tmp_path):
         with pytest.raises((InvalidStatus, Exception)), _websocket_session(url, "wrong") as ws:
             ws.recv(timeout=2)
         assert any("wrong token" in why for why in server.rejected)
-        first, second = _websocket_session(url, "s3cret").__enter__(), _websocket_session(url, "s3cret").__enter__()
+        # (max_queue=None: a client that reads no frames still sees the close handshake at once)
+        first = _websocket_session(url, "s3cret", max_queue=None).__enter__()
+        second = _websocket_session(url, "s3cret", max_queue=None).__enter__()
         for ws in (first, second):  # both pages get the controls, then frames: a status line, then the JPEG
             assert json.loads(ws.recv(timeout=5))["type"] == "controls"
             assert _next_frame(ws)["step"] >= 0
@@ -366,7 +368,9 @@ def test_websocket_clients_token_disconnects_and_two_pages(tmp_path):
         time.sleep(0.2)
         assert source.held == 1  # the other page still watches
         second.close()
-        time.sleep(0.5)
+        time.sleep(0.2)
+        assert source.held == 1  # within the grace (a reload)
+        time.sleep(2.0)
         assert source.held == 0  # nobody watches: the held value is cleared
         assert worker.is_alive() and env.transitions > 10  # training went on throughout
         assert any("not JSON" in why for why in server.rejected)
@@ -405,12 +409,66 @@ def test_teach_command_trains_live_and_saves_model_session_and_summary(tmp_path)
     (run_dir,) = tmp_path.iterdir()
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["steps"] == 120 and summary["presses"] == 2 and summary["feedback_steps"] == 2, summary
+    assert summary["learning_starts"] == 50 and summary["updates"] > 0 and summary["steps_per_second_asked"] == 30
     assert summary["presses_about_no_transition"] == 0
     assert (run_dir / "model.zip").exists() and (run_dir / "summary.png").stat().st_size > 1000
     session = load_session(run_dir / "session.jsonl")
     assert len(session.steps) == 120 and [p["value"] for p in session.presses] == [1, -1]
     model = CAIR.load(run_dir / "model")
     assert model.num_timesteps == 120
+
+
+def test_teach_refuses_a_remote_host_in_one_line_before_anything_is_written(tmp_path):
+    import subprocess
+    import sys
+
+    for extra, said in ((["--host", "0.0.0.0"], "--listen-anywhere"), (["--window", "0.5", "0.2"], "0 <= LO < HI")):
+        args = [sys.executable, "-m", "sb3_cair.teach", "--env", "RobotPushMulti-v0", "--out", str(tmp_path / "runs"), *extra]
+        result = subprocess.run(args, capture_output=True, text=True, timeout=120)
+        assert result.returncode == 1 and result.stdout == "", result
+        assert result.stderr.count("\n") == 1 and said in result.stderr and "Traceback" not in result.stderr
+        assert not (tmp_path / "runs").exists()
+    # The check runs before the learners (PyTorch, SB3) are imported.
+    probe = "import sys, sb3_cair.teach; print('torch' in sys.modules, 'stable_baselines3' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120).stdout.split() == [
+        "False",
+        "False",
+    ]
+
+
+def test_teach_live_settings_a_short_session_learns_and_the_window_fits_the_horizon():
+    from sb3_cair import teach
+
+    cair = teach.live_settings("cair", {"learning_starts": 1000}, set(), (0.1, 0.8))
+    assert cair == {"learning_starts": teach.LIVE_LEARNING_STARTS}  # 0.8 s at 60 steps/s fits the default 100
+    assert teach.live_settings("cair", {"learning_starts": 1000}, {"learning_starts"}, (0.1, 0.8)) == {}
+    assert teach.live_settings("cair", {"learning_starts": 50}, set(), (0.1, 0.8)) == {}
+    wide = teach.live_settings("dqn_tamer", {"learning_starts": 100}, set(), (0.2, 4.0))
+    assert wide == {"feedback_horizon": 242, "h_from_start": True}  # 4 s back at the fastest pace, 60 steps/s
+    assert teach.live_settings("deep_tamer", {"h_from_start": False}, {"h_from_start"}, (0.1, 0.8)) == {}
+    assert teach.short_session_warning(600, 1000) is not None and "no update" in teach.short_session_warning(600, 1000)
+    assert teach.short_session_warning(1001, 1000) is None
+    reach = teach.task_line("RobotPushMultiReach-v0")
+    assert "four corner goals" in reach and "ends" in reach
+    assert "walk" in teach.task_line("BipedalWalker-v3") and teach.task_line("Pendulum-v1").startswith("Pendulum-v1")
+
+
+@pytest.mark.parametrize("live", [False, True])
+def test_a_wide_window_at_a_fast_pace_needs_the_live_horizon(tmp_path, live):
+    from sb3_cair import teach
+
+    window = (0.2, 4.0)
+    clock = FakeClock()
+    source = FeedbackSource(steps_per_second=30, clock=clock)
+    env = HumanTeacher(ScriptedPerson(Ticker(), source, {150: ("press", 1)}), source, window=window, sleep=clock.sleep)
+    settings = teach.live_settings("cair", {}, {"learning_starts"}, window) if live else {}
+    model = CAIR("MlpPolicy", env, learning_starts=20, batch_size=8, policy_kwargs=TINY, seed=0, **settings)
+    if not live:  # the default horizon (100 transitions) is shorter than 4 s at 30 steps/s: the press is refused
+        with pytest.raises(ValueError, match="feedback_horizon"):
+            model.learn(160)
+        return
+    model.learn(160)
+    assert settings == {"feedback_horizon": 242} and model.teach_buffer.size() > 100  # 0.2-4 s back: ~114 steps
 
 
 @pytest.mark.expensive

@@ -49,7 +49,7 @@ def test_page_shows_frames_and_presses_land_on_the_transitions_the_credit_rule_n
             browser = p.chromium.launch(executable_path=chromium_path(), args=["--no-sandbox"])
             page = browser.new_page()
             page.goto(url)
-            page.wait_for_function("window.teachingPage.frames > 10", timeout=20_000)
+            page.wait_for_function("() => window.teachingPage.frames > 10", timeout=20_000)
             assert int(page.inner_text("#step")) > 0 and page.inner_text("#trust") == "0.250"
             assert page.inner_text("#conn") == "connected"
             for action in ("k", "ArrowDown", "#good", "#bad", "ArrowUp", "j"):
@@ -62,12 +62,12 @@ def test_page_shows_frames_and_presses_land_on_the_transitions_the_credit_rule_n
             page.keyboard.press("t")
             page.wait_for_timeout(200)
             page.keyboard.press("k")
-            page.wait_for_function("window.teachingPage.lastStatus && window.teachingPage.lastStatus.held === 1")
+            page.wait_for_function("() => window.teachingPage.lastStatus && window.teachingPage.lastStatus.held === 1")
             held_from = env.transitions
             page.wait_for_timeout(1000)
             assert source.held == 1 and page.inner_text("#held") == "good" and env.transitions - held_from >= 10
             page.keyboard.press("c")
-            page.wait_for_function("window.teachingPage.lastStatus.held === 0")
+            page.wait_for_function("() => window.teachingPage.lastStatus.held === 0")
             page.keyboard.press("t")
             page.wait_for_timeout(1000)  # every press's window has passed
             sent = page.evaluate("window.teachingPage.sent()")
@@ -102,3 +102,150 @@ def test_page_shows_frames_and_presses_land_on_the_transitions_the_credit_rule_n
         got[(transition_of(row), int(reward))] = got.get((transition_of(row), int(reward)), 0) + 1
     assert got == expected and sum(expected.values()) == n
     assert np.all(np.isfinite(list(source.frame_latencies)))
+
+
+ATTACKER_PAGE = """<!doctype html><html><body><script>
+window.result = {ws: "pending", read: "pending"};
+const ws = new WebSocket("ws://127.0.0.1:%(port)d/ws");
+ws.onopen = () => { window.result.ws = "open"; ws.send(JSON.stringify({type: "stop_teaching"})); };
+ws.onerror = () => { window.result.ws = "refused"; };
+fetch("http://127.0.0.1:%(port)d/", {credentials: "include"})
+  .then((r) => r.text()).then(() => { window.result.read = "read"; }, () => { window.result.read = "blocked"; });
+</script></body></html>"""
+
+
+def _serve_attacker(port: int):
+    """Another web page in the same browser: same host (127.0.0.1, so the same site for cookies), another port."""
+    import http.server
+
+    body = (ATTACKER_PAGE % {"port": port}).encode()
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.end_headers()
+            self.wfile.write(body)
+
+        def log_message(self, *args):
+            pass
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server
+
+
+@pytest.mark.expensive
+def test_the_page_follows_the_server_survives_reloads_and_drops_and_other_pages_cannot_drive_it(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    source = FeedbackSource(steps_per_second=20)
+    recorder = SessionRecorder(tmp_path / "session.jsonl", clock_start=source.clock(), env_id="Ticker")
+    env = HumanTeacher(Ticker(), source, recorder=recorder)
+    server = TeachingServer(source, task="Ticker: press good when the number goes up.")
+    url = server.start()
+    stop = threading.Event()
+
+    def run() -> None:
+        env.reset(seed=0)
+        while not stop.is_set() and not source.closed:
+            env.step(np.zeros(1, np.float32))
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    attacker = _serve_attacker(server.port)
+    replacement = None
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium_path(), args=["--no-sandbox"])
+            context = browser.new_context()
+            page = context.new_page()
+            page.on("dialog", lambda dialog: dialog.accept())
+            page.goto(url)
+            page.wait_for_function("() => window.teachingPage.frames > 3", timeout=20_000)
+            # The token left the address bar, and the page's scripts cannot read the cookie that replaced it.
+            assert "token" not in page.url and page.evaluate("document.cookie") == ""
+            assert page.inner_text("#task").startswith("Ticker: press good")
+
+            # Another web page in the same browser can neither drive the session nor read the page.
+            other = context.new_page()
+            other.goto(f"http://127.0.0.1:{attacker.server_address[1]}/")
+            other.wait_for_function("() => window.result.ws !== 'pending' && window.result.read !== 'pending'", timeout=10_000)
+            assert other.evaluate("window.result") == {"ws": "refused", "read": "blocked"}
+            assert source.teaching and any("foreign Origin" in why for why in server.rejected)
+            other.close()
+
+            # Toggle mode with "good" held, then a reload: the page shows what the server holds, and c clears it.
+            page.keyboard.press("t")
+            page.wait_for_function("() => window.teachingPage.controls.mode === 'toggle'")
+            page.keyboard.press("k")
+            page.wait_for_function("() => window.teachingPage.controls.held === 1")
+            page.reload()
+            page.wait_for_function("() => window.teachingPage.controls !== null && window.teachingPage.frames > 0")
+            assert page.is_checked("#toggle-mode") and page.inner_text("#held") == "good" and source.held == 1
+            page.keyboard.press("c")
+            page.wait_for_function("() => window.teachingPage.controls.held === 0")
+            assert source.held == 0
+            page.keyboard.press("t")
+            page.wait_for_function("() => window.teachingPage.controls.mode === 'press'")
+
+            # Paused, with another pace, then a reload: the page says "paused", shows the pace, and space resumes.
+            source.set_pace(17)
+            page.keyboard.press(" ")
+            page.wait_for_function("() => window.teachingPage.controls.paused === true")
+            page.reload()
+            page.wait_for_function("() => window.teachingPage.controls !== null")
+            assert "paused" in page.inner_text("#banner") and page.input_value("#pace") == "17"
+            page.keyboard.press(" ")
+            page.wait_for_function("() => window.teachingPage.controls.paused === false")
+            assert not source.paused and not page.is_visible("#banner")
+
+            # The keys give feedback whatever has the focus: the slider keeps its value.
+            page.eval_on_selector("#pace", "el => { el.value = 12; el.dispatchEvent(new Event('input')); }")
+            page.wait_for_function("() => window.teachingPage.controls.steps_per_second === 12")
+            pace = source.pace
+            page.focus("#pace")
+            for key in ("k", "ArrowUp", "j", "ArrowDown"):
+                page.keyboard.press(key)
+            page.focus("#pause")
+            page.keyboard.press("k")
+            page.wait_for_function("() => window.teachingPage.sent() === 5")  # (counted since the last reload)
+            assert source.pace == pace == 12 and not source.paused
+
+            # The connection drops (the server restarts on its port): the page reconnects with its cookie.
+            server.stop()
+            page.wait_for_function("() => document.getElementById('conn').textContent.startsWith('disconnected')")
+            replacement = TeachingServer(source, port=server.port, token=server.token, task=server.task)
+            replacement.start()
+            page.wait_for_function("() => window.teachingPage.connections >= 2", timeout=20_000)
+            frames = page.evaluate("window.teachingPage.frames")
+            page.wait_for_function(f"() => window.teachingPage.frames > {frames + 3}")
+
+            # Stop teaching greys the feedback buttons; the end of the run is said on the page.
+            page.click("#stop")
+            page.wait_for_function("() => window.teachingPage.controls.teaching === false")
+            assert page.is_disabled("#good") and page.is_disabled("#bad") and not page.is_disabled("#pause")
+            source.close()
+            page.wait_for_function("() => document.getElementById('banner').textContent.includes('ended')")
+            page.wait_for_timeout(1500)
+            assert page.inner_text("#conn").startswith("closed") and page.evaluate("window.teachingPage.connections") == 2
+            browser.close()
+    finally:
+        stop.set()
+        source.close()
+        worker.join(timeout=10)
+        for running in (server, replacement):
+            if running is not None:
+                running.stop()
+        attacker.shutdown()
+        env.close()
+        recorder.close()
+    session = load_session(tmp_path / "session.jsonl")
+    # k in toggle mode, c; then the five keys pressed with the slider and a button focused (one page sent them all).
+    assert [(p["mode"], p["value"]) for p in session.presses] == [("toggle", 1), ("toggle", 0)] + [
+        ("press", v) for v in (1, 1, -1, -1, 1)
+    ]
+    assert len({p["client"] for p in session.presses[2:]}) == 1  # the reloaded page
+    controls = [(c["control"], c["value"]) for c in session.controls]
+    assert controls == [("mode", "toggle"), ("mode", "press"), ("pace", 17.0), ("pause", None), ("resume", None),
+                        ("pace", 12.0), ("stop_teaching", None)]  # fmt: skip

@@ -14,8 +14,8 @@ messages (JSON objects):
 A message that is not JSON, of an unknown type, too large or with a bad value is answered with
 ``{"type": "error", ...}``, logged and counted (:attr:`TeachingServer.rejected`); training never sees it, and the
 handler never raises. Several pages may be open at once (up to ``max_pages``): each gets every frame and each may
-teach (their signals are merged in arrival order, each tagged with its client). When the last page disconnects, a
-held toggle value is cleared (nobody is watching any more).
+teach (their signals are merged in arrival order, each tagged with its client). When the last page disconnects and
+none connects within ``hold_grace`` seconds (a reload), a held toggle value is cleared (nobody is watching any more).
 
 Only the person's own page can talk to the server, whatever the address it listens on:
 
@@ -167,6 +167,8 @@ class TeachingServer:
     :param max_message_bytes: the largest message a page may send
     :param allowed_hosts: the names the ``Host`` header may carry (default: the loopback names, or ``host`` and this
         machine's name when listening elsewhere)
+    :param hold_grace: seconds after the last page closes before a held toggle value is cleared (a reloaded page
+        finds it still held)
     """
 
     def __init__(
@@ -180,6 +182,7 @@ class TeachingServer:
         max_pages: int = 4,
         max_message_bytes: int = 4096,
         allowed_hosts: list[str] | None = None,
+        hold_grace: float = 2.0,
     ):
         check_remote(host, allow_remote)
         if token is not None and (not isinstance(token, str) or not token.isascii() or not token.strip()):
@@ -191,6 +194,7 @@ class TeachingServer:
         self.token = token if token is not None else secrets.token_urlsafe(16)
         self.task = str(task)
         self.max_pages, self.max_message_bytes = max_pages, max_message_bytes
+        self.hold_grace = float(hold_grace)
         if allowed_hosts is None:
             allowed_hosts = list(LOOPBACK_NAMES) if _is_loopback(host) else [host, *_machine_names(), *LOOPBACK_NAMES]
             allowed_hosts = [h for h in allowed_hosts if h not in ("0.0.0.0", "::")]
@@ -267,11 +271,15 @@ class TeachingServer:
                 self.clients.discard(client)
                 logger.info("teaching page disconnected: %s (%d open)", client, len(self.clients))
                 if not self.clients and self.source.held != 0:
-                    self.source.toggle(0, client="server: last page closed")
+                    asyncio.get_running_loop().call_later(self.hold_grace, self._clear_if_nobody_watches)
 
         routes = [Route("/", page), Route("/favicon.svg", favicon), WebSocketRoute("/ws", websocket)]
         app = Starlette(routes=routes, middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=self.allowed_hosts)])
         return _SecurityHeaders(app)
+
+    def _clear_if_nobody_watches(self) -> None:
+        if not self.clients and self.source.held != 0:
+            self.source.toggle(0, client="server: last page closed")
 
     @property
     def cookie(self) -> str:
