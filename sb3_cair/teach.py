@@ -6,7 +6,8 @@ Teach a learner yourself, live, from a web page:
     python -m sb3_cair.teach --env BipedalWalker-v3 --steps-per-second 25 -n 30000
 
 It prints the page's address, steps the task at the set pace with CAIR (or DQN-TAMER / Deep TAMER) learning in the
-same process, and credits your presses to what you saw (``sb3_cair.human``). The hyperparameters are the shipped
+same process (its gradient updates in a thread of their own, :mod:`sb3_cair.human.concurrent`, so the robot keeps the
+pace; ``--learner inline`` for SB3's own loop), and credits your presses to what you saw (``sb3_cair.human``). The hyperparameters are the shipped
 YAML entry of the algorithm (``-conf`` for another file) without its teacher: you are the teacher. On exit (the run's
 ``-n`` steps, or Ctrl-C) it saves, in ``<out>/<env>_<time>/``: the model (``model.zip``), the session
 (``session.jsonl``, every press and step, see :mod:`sb3_cair.human.session`), ``summary.json`` and ``summary.png``
@@ -73,6 +74,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--allowed-host", action="append", default=None, metavar="NAME",
                         help="a name the page is reached by (Host header; default: loopback, or this machine's)")  # fmt: skip
     parser.add_argument("--seed", type=int, default=None)
+    parser.add_argument("--learner", choices=("thread", "inline"), default="thread",
+                        help="thread: gradient updates beside the stepping, so the robot keeps its pace (default); "
+                        "inline: SB3's loop, the robot waiting for each batch of updates")  # fmt: skip
     parser.add_argument("--out", default="teach_runs", help="folder for the run's files")
     args = parser.parse_args(argv)
     try:  # refused here, in one line, before the learner is imported or anything is written
@@ -227,6 +231,7 @@ def main(argv: list[str] | None = None) -> None:
     from stable_baselines3.common.callbacks import BaseCallback
 
     from sb3_cair.human import FeedbackSource, HumanTeacher, SessionRecorder, load_session
+    from sb3_cair.human.concurrent import ConcurrentLearner
     from sb3_cair.human.server import TeachingServer
     from sb3_cair.zoo import ALGORITHMS
 
@@ -251,16 +256,21 @@ def main(argv: list[str] | None = None) -> None:
     source = FeedbackSource(steps_per_second=args.steps_per_second)
     recorder = SessionRecorder(run_dir / "session.jsonl", clock_start=source.clock(), env_id=args.env, algo=args.algo,
                                window=list(args.window), steps_per_second=args.steps_per_second, seed=args.seed,
+                               learner=args.learner,
                                hyperparameters={k: repr(v) for k, v in params.items()})  # fmt: skip
     holder: dict[str, Any] = {}
 
     def status() -> dict[str, Any]:
         trust = getattr(getattr(holder.get("model"), "policy", None), "last_trust", None)
-        return {"trust": None if trust is None else float(trust.mean())}
+        learner = holder.get("learner")
+        ratio = learner.stats()["updates_per_step"] if learner is not None else None
+        return {"trust": None if trust is None else float(trust.mean()), "updates_per_step": ratio}
 
     env = HumanTeacher(make_env(args.env), source, window=tuple(args.window), recorder=recorder, status=status)
     model = ALGORITHMS[args.algo](policy, env, seed=args.seed, verbose=0, **params)
     holder["model"] = model
+    learner = ConcurrentLearner(model) if args.learner == "thread" else None
+    holder["learner"] = learner
     history: dict[str, list] = {"step": [], "feedback": [], "trust": [], "episode_end_step": [], "episode_success": [],
                                 "episode_return": []}  # fmt: skip
 
@@ -284,7 +294,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"Saving to {run_dir} on exit (Ctrl-C stops early).", flush=True)
     interrupted = False
     try:
-        model.learn(n_timesteps, callback=Track())
+        (learner or model).learn(n_timesteps, callback=Track())
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -311,6 +321,9 @@ def main(argv: list[str] | None = None) -> None:
             "longest_frame_gap_s": round(max(env.frame_gaps), 3) if env.frame_gaps else None,
             "frame_latency_ms_median": float(np.median(source.frame_latencies) * 1000) if source.frame_latencies else None,
             "updates": int(getattr(model, "_n_updates", 0)),
+            "learner": args.learner,
+            "updates_per_step": learner.stats()["updates_per_step"] if learner is not None else None,
+            "updates_per_step_asked": learner.updates_per_step if learner is not None else None,
             "learning_starts": starts,
             "files": ["model.zip", "session.jsonl", "summary.png"],
         }

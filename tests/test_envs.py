@@ -209,6 +209,30 @@ def test_top_view_shows_the_ball_under_the_arm_and_changes_nothing_else():
         gym.make("RobotPushMulti-v0", view="side")
 
 
+def _gripper_pixels(frame: np.ndarray) -> int:
+    """Pixels of the fingers' orange (lit: yellow to orange), which nothing else in the top view has."""
+    f = frame.astype(int)
+    return int(((f[..., 0] > 150) & (f[..., 1] > 100) & (f[..., 2] < 100)).sum())
+
+
+def test_top_view_never_hides_the_ball_and_shows_the_gripper():
+    from sb3_cair.envs import RobotPushMultiExpert
+
+    env = gym.make("RobotPushMulti-v0", render_mode="rgb_array")
+    obs, _ = env.reset(seed=3)
+    expert, ball, gripper = RobotPushMultiExpert(), [], []
+    for t in range(31):  # the gripper comes over the ball, lines up behind it and pushes it into a goal
+        obs, *_ = env.step(expert(obs))
+        if t in (5, 12, 20, 30):
+            frame = env.render()
+            ball.append(_ball_pixels(frame))
+            gripper.append(_gripper_pixels(frame))
+    env.close()
+    # The ball shows as much under the arm as beside it (with a translucent arm it fell to 15% of its area).
+    assert min(ball) > 300 and min(ball) / max(ball) > 0.8, ball
+    assert min(gripper) > 0, gripper
+
+
 def test_short_her_and_cair_runs():
     her = SAC(
         "MultiInputPolicy",

@@ -51,9 +51,9 @@ achieved) stays a valid goal set and the reward of pairs is the same rule.
 ``env.unwrapped.push_state()``), not private attributes.
 
 **Rendering.** ``render_mode="rgb_array"`` works headless with ``MUJOCO_GL=egl`` (or ``osmesa`` with
-libosmesa6 installed). ``view="top"`` (the default) looks straight down on the four goals with the robot drawn
-translucent, so the arm never hides the ball (red) or the goals (green discs): the view for a person teaching and
-for videos. ``view="behind"`` is the view from behind the robot (the arm hides the ball while it pushes).
+libosmesa6 installed). ``view="top"`` (the default) looks straight down on the four goals with the arm drawn
+faint, so it never hides the ball (red) or the goals (green discs), and the fingers orange with a yellow dot at the
+grip point, so the gripper stands out: the view for a person teaching and for videos. ``view="behind"`` is the view from behind the robot (the arm hides the ball while it pushes).
 """
 
 from __future__ import annotations
@@ -95,8 +95,12 @@ VIEWS = {
     "top": {"distance": 0.8, "azimuth": 180.0, "elevation": -90.0, "lookat": np.array([1.363, 0.749, 0.425])},
     "behind": {"distance": 1.3, "azimuth": 180.0, "elevation": -65.0, "lookat": np.array([1.3, 0.75, 0.4])},
 }
-#: The robot's colour in the top view: translucent, so the ball and goals show through the arm.
-TRANSLUCENT_ROBOT_RGBA = (0.6, 0.65, 0.75, 0.18)
+#: The robot's colour in the top view: faint, so the ball and goals show through the arm.
+TRANSLUCENT_ROBOT_RGBA = (0.6, 0.65, 0.75, 0.1)
+#: The fingers and the grip point's marker in the top view: what a person judging "is it pushing?" looks for.
+GRIPPER_RGBA = (1.0, 0.55, 0.0, 0.85)
+GRIP_MARKER_RGBA = (1.0, 0.85, 0.0, 1.0)
+GRIP_MARKER_RADIUS = 0.008
 N_FETCH_OBS = 25
 #: What the task reports of the ball in each step's ``info``, over the episode so far (see the module docstring).
 BALL_INFO_KEYS = ("is_success", "ever_at_goal", "steps_at_goal", "ball_off_table")
@@ -197,7 +201,11 @@ class RobotPushMultiGoalEnv(MujocoFetchEnv, EzPickle):
                 body = self._mujoco.mj_id2name(self.model, self._mujoco.mjtObj.mjOBJ_BODY, self.model.geom_bodyid[geom])
                 if (body or "").startswith("robot0:"):
                     self.model.geom_matid[geom] = -1  # the geom's own colour, not its material's
-                    self.model.geom_rgba[geom] = TRANSLUCENT_ROBOT_RGBA
+                    fingers = body in ("robot0:r_gripper_finger_link", "robot0:l_gripper_finger_link")
+                    self.model.geom_rgba[geom] = GRIPPER_RGBA if fingers else TRANSLUCENT_ROBOT_RGBA
+            grip = self._mujoco.mj_name2id(self.model, self._mujoco.mjtObj.mjOBJ_SITE, "robot0:grip")
+            self.model.site_rgba[grip] = GRIP_MARKER_RGBA  # a dot at the grip point, between the fingers
+            self.model.site_size[grip] = GRIP_MARKER_RADIUS
         self._gripper_geoms = {
             geom
             for geom in range(self.model.ngeom)

@@ -1,0 +1,170 @@
+"""
+Learning beside acting, for a person watching: :class:`ConcurrentLearner` runs an off-policy model's gradient
+updates in a learner thread while the calling thread steps the environment at the person's pace, as SERL and
+HIL-SERL split actor and learner on real robots.
+
+SB3's ``learn`` alternates: it collects ``train_freq`` steps, then makes ``gradient_steps`` updates while the
+environment waits (the robot on the page freezes for as long as they take: 64 updates every 64 steps are about a
+second on a small CPU). Here the model's own loop still collects (with its callbacks, buffers, logging and
+checkpoints unchanged) but makes no update itself; the learner thread calls the model's own ``train`` one update
+at a time on the same replay buffers, keeping up to ``updates_per_step`` updates per environment step (by default
+the entry's ``gradient_steps / train_freq``). Acting, storing a transition and dumping the logs take a lock that
+the learner takes for each update, and the actor goes first whenever it waits, so a step waits for at most one
+update. How many updates each step got is measured (:meth:`ConcurrentLearner.stats`, logged as
+``live/updates_per_step``): on a slow machine it falls below the asked ratio instead of slowing the robot.
+
+The updates interleave with the steps by timing, so a concurrent run is not bit-reproducible from its seed. What a
+person taught is: the session file records every transition and its feedback, and
+:func:`~sb3_cair.human.session.add_session_feedback` rebuilds the same feedback buffer from it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.type_aliases import TrainFrequencyUnit
+
+#: The model's methods that touch the policy, the buffers, the target networks or the logger from the acting thread.
+ACTOR_METHODS = ("_sample_action", "_store_transition", "_dump_logs", "_on_step")
+
+
+def default_updates_per_step(model: OffPolicyAlgorithm) -> float:
+    """The ratio the model's settings ask for: ``gradient_steps`` per ``train_freq`` steps (-1: one per step)."""
+    if model.train_freq.unit != TrainFrequencyUnit.STEP:
+        return 1.0  # an episode-wise train_freq: one update per step collected, as gradient_steps=-1 does
+    gradient_steps = model.gradient_steps
+    return 1.0 if gradient_steps < 0 else gradient_steps / model.train_freq.frequency
+
+
+class _Watch(BaseCallback):
+    """Wakes the learner after every step, and stops training when the learner failed."""
+
+    def __init__(self, learner: ConcurrentLearner):
+        super().__init__()
+        self.learner = learner
+
+    def _on_training_start(self) -> None:  # after SB3 has (re)set num_timesteps: updates are owed from here
+        self.learner._counted_from = max(self.model.learning_starts, self.model.num_timesteps)
+
+    def _on_step(self) -> bool:
+        self.learner._wake.set()
+        return self.learner.error is None
+
+    def _on_rollout_end(self) -> None:
+        self.logger.record("live/updates_per_step", self.learner.stats()["updates_per_step"])
+
+
+class ConcurrentLearner:
+    """
+    Trains ``model`` with its gradient updates in a learner thread (see the module docstring).
+
+    :param model: an off-policy model of SB3 or of this package (CAIR, SAC, DQN-TAMER, ...)
+    :param updates_per_step: updates per environment step to keep up to (after ``learning_starts``); default
+        :func:`default_updates_per_step`
+    """
+
+    def __init__(self, model: OffPolicyAlgorithm, updates_per_step: float | None = None):
+        if not isinstance(model, OffPolicyAlgorithm):
+            raise ValueError(
+                f"ConcurrentLearner trains off-policy models (a replay buffer the learner samples while the actor "
+                f"writes): got {type(model).__name__}."
+            )
+        if updates_per_step is None:
+            updates_per_step = default_updates_per_step(model)
+        if isinstance(updates_per_step, bool) or not isinstance(updates_per_step, (int, float)) or not updates_per_step > 0:
+            raise ValueError(f"updates_per_step must be a positive number, got {updates_per_step!r}.")
+        self.model, self.updates_per_step = model, float(updates_per_step)
+        self.updates = 0
+        self.error: BaseException | None = None
+        self.learner_seconds = 0.0  # time spent in updates
+        self.longest_actor_wait = 0.0  # the longest an actor call waited for the lock (an update under way)
+        self._lock = threading.Lock()
+        self._actor_waiting = 0
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._counted_from: int | None = None
+
+    # ------------------------------------------------------------------ the actor's side
+
+    def _actor(self, method: Any) -> Any:
+        def locked(*args: Any, **kwargs: Any) -> Any:
+            self._actor_waiting += 1  # (only the acting thread changes it)
+            started = time.perf_counter()
+            with self._lock:
+                self._actor_waiting -= 1
+                self.longest_actor_wait = max(self.longest_actor_wait, time.perf_counter() - started)
+                return method(*args, **kwargs)
+
+        return locked
+
+    def learn(self, total_timesteps: int, callback: Any = None, **kwargs: Any) -> OffPolicyAlgorithm:
+        """``model.learn(total_timesteps, callback, **kwargs)`` with the updates in the learner thread."""
+        model = self.model
+        gradient_steps = model.gradient_steps
+        for name in ACTOR_METHODS:
+            setattr(model, name, self._actor(getattr(model, name)))
+        model.gradient_steps = 0  # SB3's loop collects and makes no update itself
+        learner = threading.Thread(target=self._learn, name="sb3-cair-learner", daemon=True)
+        self._stop.clear()
+        self._counted_from = None
+        watch = _Watch(self)
+        if callback is None:
+            callbacks: list[BaseCallback] = []
+        elif isinstance(callback, list):
+            callbacks = list(callback)
+        else:
+            callbacks = [callback if isinstance(callback, BaseCallback) else ConvertCallback(callback)]
+        learner.start()
+        try:
+            model.learn(total_timesteps, callback=CallbackList([*callbacks, watch]), **kwargs)
+        finally:
+            self._stop.set()
+            self._wake.set()
+            learner.join()
+            model.gradient_steps = gradient_steps
+            for name in ACTOR_METHODS:
+                model.__dict__.pop(name, None)  # the class's methods again (and nothing of this in a saved model)
+        if self.error is not None:
+            raise RuntimeError(f"the learner thread failed: {self.error!r}") from self.error
+        return model
+
+    # ------------------------------------------------------------------ the learner's side
+
+    def _owed(self) -> bool:
+        start = self._counted_from
+        return start is not None and self.updates < self.updates_per_step * (self.model.num_timesteps - start)
+
+    def _learn(self) -> None:
+        model = self.model
+        try:
+            while not self._stop.is_set():
+                if not self._owed():
+                    self._wake.wait(timeout=0.05)
+                    self._wake.clear()
+                    continue
+                while self._actor_waiting and not self._stop.is_set():  # the robot goes first
+                    time.sleep(0.0002)
+                with self._lock:
+                    started = time.perf_counter()
+                    model.train(gradient_steps=1, batch_size=model.batch_size)
+                    self.learner_seconds += time.perf_counter() - started
+                    self.updates += 1
+        except BaseException as error:  # reported to the acting thread, which stops and raises it
+            self.error = error
+
+    def stats(self) -> dict[str, Any]:
+        """Updates made, steps since learning started, the achieved updates per step, and the actor's longest wait."""
+        start = self._counted_from if self._counted_from is not None else self.model.learning_starts
+        steps = max(0, self.model.num_timesteps - start)
+        return {
+            "updates": self.updates,
+            "steps_learning": steps,
+            "updates_per_step": self.updates / steps if steps else None,
+            "updates_per_step_asked": self.updates_per_step,
+            "seconds_per_update": self.learner_seconds / self.updates if self.updates else None,
+            "longest_actor_wait_s": self.longest_actor_wait,
+        }

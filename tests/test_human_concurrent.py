@@ -1,0 +1,106 @@
+"""Learning beside acting (sb3_cair.human.concurrent): the same updates, off the acting thread."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import SAC
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_cair import CAIR
+from sb3_cair.human import FeedbackSource, HumanTeacher
+from sb3_cair.human.concurrent import ACTOR_METHODS, ConcurrentLearner, default_updates_per_step
+from tests.test_human import TINY, Ticker
+
+
+def silent_ticker() -> HumanTeacher:
+    """Ticker behind a HumanTeacher that nobody presses (feedback 0 every step), unpaced."""
+    return HumanTeacher(Ticker(), FeedbackSource(steps_per_second=60), sleep=lambda seconds: None)
+
+
+class StepTimes(BaseCallback):
+    def __init__(self):
+        super().__init__()
+        self.times: list[float] = []
+
+    def _on_step(self) -> bool:
+        self.times.append(time.perf_counter())
+        return True
+
+
+def _params(model) -> th.Tensor:
+    return th.cat([p.detach().flatten().clone() for p in model.policy.parameters()])
+
+
+def test_the_learner_makes_the_updates_owed_and_leaves_the_model_as_it_was(tmp_path):
+    model = CAIR("MlpPolicy", silent_ticker(), learning_starts=50, batch_size=16, policy_kwargs=TINY, seed=0)
+    before = _params(model)
+    learner = ConcurrentLearner(model)
+    assert learner.updates_per_step == 1.0 == default_updates_per_step(model)
+    steps = StepTimes()
+    learner.learn(250, callback=steps)
+    stats = learner.stats()
+    assert len(steps.times) == 250 and model.num_timesteps == 250
+    # Never more than owed (one per step after learning_starts); the learner keeps up with a tiny net.
+    assert 50 <= stats["updates"] <= 200 and stats["updates"] == model._n_updates
+    assert stats["steps_learning"] == 200 and stats["updates_per_step"] == pytest.approx(stats["updates"] / 200)
+    assert not th.equal(before, _params(model))
+    assert model.gradient_steps == 1 and not any(name in model.__dict__ for name in ACTOR_METHODS)
+    model.save(tmp_path / "model")
+    loaded = CAIR.load(tmp_path / "model")
+    assert th.equal(_params(loaded), _params(model)) and loaded.gradient_steps == 1
+
+
+def test_the_robot_waits_for_one_update_not_for_a_batch_of_them():
+    """64 updates every 64 steps (BipedalWalker's entry): inline, a step waits for all 64; here for one at most."""
+    intervals = {}
+    for concurrent in (False, True):
+        model = SAC("MlpPolicy", "Pendulum-v1", learning_starts=64, batch_size=16, train_freq=64, gradient_steps=64,
+                    policy_kwargs=TINY, seed=0)  # fmt: skip
+        train = model.train
+
+        def slow_train(gradient_steps: int, batch_size: int = 64, train=train) -> None:
+            for _ in range(gradient_steps):
+                time.sleep(0.01)  # an update of a larger net on a small CPU
+                train(gradient_steps=1, batch_size=batch_size)
+
+        model.train = slow_train  # type: ignore[method-assign]
+        steps = StepTimes()
+        learner = ConcurrentLearner(model) if concurrent else None
+        (learner or model).learn(320, callback=steps)
+        intervals[concurrent] = np.diff(steps.times)
+        if learner is not None:
+            stats = learner.stats()
+            assert stats["updates_per_step_asked"] == 1.0 and stats["updates"] > 0
+            assert stats["longest_actor_wait_s"] <= 3 * stats["seconds_per_update"] + 0.05
+        del model.train
+    # Inline, three steps (after steps 128, 192 and 256) waited 64 updates each, over 0.64 s; concurrently no step
+    # waited for more than a few.
+    assert np.sort(intervals[False])[-3] > 0.6
+    assert intervals[True].max() < np.sort(intervals[False])[-3] / 4
+
+
+def test_a_failing_learner_stops_training_with_its_error():
+    model = CAIR("MlpPolicy", silent_ticker(), learning_starts=20, batch_size=8, policy_kwargs=TINY, seed=0)
+
+    def broken(gradient_steps: int, batch_size: int = 64) -> None:
+        raise FloatingPointError("a NaN in the critic")
+
+    model.train = broken  # type: ignore[method-assign]
+    with pytest.raises(RuntimeError, match="learner thread failed.*NaN in the critic"):
+        ConcurrentLearner(model).learn(10_000)
+    assert model.num_timesteps < 10_000 and model.gradient_steps == 1
+
+
+def test_bad_learner_settings_are_refused():
+    from stable_baselines3 import PPO
+
+    with pytest.raises(ValueError, match="off-policy"):
+        ConcurrentLearner(PPO("MlpPolicy", "Pendulum-v1", n_steps=64))
+    model = CAIR("MlpPolicy", silent_ticker(), policy_kwargs=TINY)
+    for bad in (0, -1, True, "1"):
+        with pytest.raises(ValueError, match="updates_per_step"):
+            ConcurrentLearner(model, updates_per_step=bad)
