@@ -7,8 +7,9 @@ Teach a learner yourself, live, from a web page:
 
 It prints the page's address, steps the task at the set pace with CAIR (or DQN-TAMER / Deep TAMER) learning in the
 same process (its gradient updates in a thread of their own, :mod:`sb3_cair.human.concurrent`, so the robot keeps the
-pace; ``--learner inline`` for SB3's own loop), and credits your presses to what you saw (``sb3_cair.human``). The hyperparameters are the shipped
-YAML entry of the algorithm (``-conf`` for another file) without its teacher: you are the teacher. On exit (the run's
+pace; ``--learner inline`` for SB3's own loop), and credits your presses to what you saw (``sb3_cair.human``). The
+hyperparameters are the shipped YAML entry of the algorithm (``-conf`` for another file) without its teacher: you are
+the teacher. On exit (the run's
 ``-n`` steps, or Ctrl-C) it saves, in ``<out>/<env>_<time>/``: the model (``model.zip``), the session
 (``session.jsonl``, every press and step, see :mod:`sb3_cair.human.session`), ``summary.json`` and ``summary.png``
 (the presses and toggle holds, return and success per episode, pauses and stop-teaching, and trust when

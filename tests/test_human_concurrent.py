@@ -90,7 +90,7 @@ def test_a_failing_learner_stops_training_with_its_error():
         raise FloatingPointError("a NaN in the critic")
 
     model.train = broken  # type: ignore[method-assign]
-    with pytest.raises(RuntimeError, match="learner thread failed.*NaN in the critic"):
+    with pytest.raises(RuntimeError, match=r"learner thread failed.*NaN in the critic"):
         ConcurrentLearner(model).learn(10_000)
     assert model.num_timesteps < 10_000 and model.gradient_steps == 1
 

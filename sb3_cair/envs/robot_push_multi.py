@@ -53,7 +53,8 @@ achieved) stays a valid goal set and the reward of pairs is the same rule.
 **Rendering.** ``render_mode="rgb_array"`` works headless with ``MUJOCO_GL=egl`` (or ``osmesa`` with
 libosmesa6 installed). ``view="top"`` (the default) looks straight down on the four goals with the arm drawn
 faint, so it never hides the ball (red) or the goals (green discs), and the fingers orange with a yellow dot at the
-grip point, so the gripper stands out: the view for a person teaching and for videos. ``view="behind"`` is the view from behind the robot (the arm hides the ball while it pushes).
+grip point, so the gripper stands out: the view for a person teaching and for videos. ``view="behind"`` is the view
+from behind the robot (the arm hides the ball while it pushes).
 """
 
 from __future__ import annotations

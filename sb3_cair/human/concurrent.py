@@ -26,7 +26,7 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
-from stable_baselines3.common.type_aliases import TrainFrequencyUnit
+from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
 #: The model's methods that touch the policy, the buffers, the target networks or the logger from the acting thread.
 ACTOR_METHODS = ("_sample_action", "_store_transition", "_dump_logs", "_on_step")
@@ -34,10 +34,12 @@ ACTOR_METHODS = ("_sample_action", "_store_transition", "_dump_logs", "_on_step"
 
 def default_updates_per_step(model: OffPolicyAlgorithm) -> float:
     """The ratio the model's settings ask for: ``gradient_steps`` per ``train_freq`` steps (-1: one per step)."""
-    if model.train_freq.unit != TrainFrequencyUnit.STEP:
+    train_freq = model.train_freq
+    assert isinstance(train_freq, TrainFreq)  # (SB3 converts the setting when the model is built)
+    if train_freq.unit != TrainFrequencyUnit.STEP:
         return 1.0  # an episode-wise train_freq: one update per step collected, as gradient_steps=-1 does
     gradient_steps = model.gradient_steps
-    return 1.0 if gradient_steps < 0 else gradient_steps / model.train_freq.frequency
+    return 1.0 if gradient_steps < 0 else gradient_steps / train_freq.frequency
 
 
 class _Watch(BaseCallback):
@@ -48,7 +50,8 @@ class _Watch(BaseCallback):
         self.learner = learner
 
     def _on_training_start(self) -> None:  # after SB3 has (re)set num_timesteps: updates are owed from here
-        self.learner._counted_from = max(self.model.learning_starts, self.model.num_timesteps)
+        model = self.learner.model
+        self.learner._counted_from = max(model.learning_starts, model.num_timesteps)
 
     def _on_step(self) -> bool:
         self.learner._wake.set()
