@@ -86,7 +86,6 @@ def measure(env_id: str, pace: float, steps: int, learning_starts: int, learner:
         else params.get("gradient_steps", 1) / model.train_freq.frequency,
         "updates_per_step_asked": stats["updates_per_step_asked"] if stats else None,
         "seconds_per_update": stats["seconds_per_update"] if stats else None,
-        "longest_actor_wait_ms": stats["longest_actor_wait_s"] * 1000 if stats else None,
         "session_pace_reported": env.session_pace,
         "frames_shown_by_the_page": int(shown),
         "frame_latency_ms": {

@@ -12,7 +12,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_cair import CAIR
 from sb3_cair.human import FeedbackSource, HumanTeacher
-from sb3_cair.human.concurrent import ACTOR_METHODS, ConcurrentLearner, default_updates_per_step
+from sb3_cair.human.concurrent import LOGGER_METHODS, ConcurrentLearner, default_updates_per_step
 from tests.test_human import TINY, Ticker
 
 
@@ -31,8 +31,9 @@ class StepTimes(BaseCallback):
         return True
 
 
-def _params(model) -> th.Tensor:
-    return th.cat([p.detach().flatten().clone() for p in model.policy.parameters()])
+def _params(model_or_policy) -> th.Tensor:
+    policy = getattr(model_or_policy, "policy", model_or_policy)
+    return th.cat([p.detach().flatten().clone() for p in policy.parameters()])
 
 
 def test_the_learner_makes_the_updates_owed_and_leaves_the_model_as_it_was(tmp_path):
@@ -44,18 +45,20 @@ def test_the_learner_makes_the_updates_owed_and_leaves_the_model_as_it_was(tmp_p
     learner.learn(250, callback=steps)
     stats = learner.stats()
     assert len(steps.times) == 250 and model.num_timesteps == 250
-    # Never more than owed (one per step after learning_starts); the learner keeps up with a tiny net.
-    assert 50 <= stats["updates"] <= 200 and stats["updates"] == model._n_updates
+    # Never more than owed (one per step after learning_starts; unpaced, the steps outrun the updates).
+    assert 0 < stats["updates"] <= 200 and stats["updates"] == model._n_updates and stats["publications"] >= 1
+    # The actor acted from its own copy, into which the learner's weights were published.
+    assert learner.acting_policy is not model.policy and not th.equal(_params(learner.acting_policy), before)
     assert stats["steps_learning"] == 200 and stats["updates_per_step"] == pytest.approx(stats["updates"] / 200)
     assert not th.equal(before, _params(model))
-    assert model.gradient_steps == 1 and not any(name in model.__dict__ for name in ACTOR_METHODS)
+    assert model.gradient_steps == 1 and not any(name in model.logger.__dict__ for name in LOGGER_METHODS)
     model.save(tmp_path / "model")
     loaded = CAIR.load(tmp_path / "model")
     assert th.equal(_params(loaded), _params(model)) and loaded.gradient_steps == 1
 
 
 def test_the_robot_waits_for_one_update_not_for_a_batch_of_them():
-    """64 updates every 64 steps (BipedalWalker's entry): inline, a step waits for all 64; here for one at most."""
+    """64 updates every 64 steps (BipedalWalker's entry): inline, a step waits for all 64; here for none."""
     intervals = {}
     for concurrent in (False, True):
         model = SAC("MlpPolicy", "Pendulum-v1", learning_starts=64, batch_size=16, train_freq=64, gradient_steps=64,
@@ -75,10 +78,9 @@ def test_the_robot_waits_for_one_update_not_for_a_batch_of_them():
         if learner is not None:
             stats = learner.stats()
             assert stats["updates_per_step_asked"] == 1.0 and stats["updates"] > 0
-            assert stats["longest_actor_wait_s"] <= 3 * stats["seconds_per_update"] + 0.05
         del model.train
     # Inline, three steps (after steps 128, 192 and 256) waited 64 updates each, over 0.64 s; concurrently no step
-    # waited for more than a few.
+    # waited for them.
     assert np.sort(intervals[False])[-3] > 0.6
     assert intervals[True].max() < np.sort(intervals[False])[-3] / 4
 
@@ -104,3 +106,19 @@ def test_bad_learner_settings_are_refused():
     for bad in (0, -1, True, "1"):
         with pytest.raises(ValueError, match="updates_per_step"):
             ConcurrentLearner(model, updates_per_step=bad)
+
+
+def test_dqn_tamer_acts_epsilon_greedy_from_the_acting_copy():
+    import gymnasium as gym
+
+    from sb3_cair import DQNTAMER
+    from sb3_cair.teachers import CallableTeacher
+
+    env = CallableTeacher(gym.make("CartPole-v1"), lambda o, a, r, no, t, i: 1 if abs(no[2]) < 0.05 else -1)
+    model = DQNTAMER("MlpPolicy", env, learning_starts=50, batch_size=16, policy_kwargs=TINY, seed=0,
+                     exploration_fraction=0.5)  # fmt: skip
+    learner = ConcurrentLearner(model)
+    learner.learn(400)
+    assert learner.stats()["updates"] > 0 and model.num_timesteps == 400
+    assert model.exploration_rate < 1.0 and "predict" not in model.__dict__
+    assert model.predict(env.observation_space.sample(), deterministic=True)[0] in (0, 1)

@@ -4,14 +4,18 @@ updates in a learner thread while the calling thread steps the environment at th
 HIL-SERL split actor and learner on real robots.
 
 SB3's ``learn`` alternates: it collects ``train_freq`` steps, then makes ``gradient_steps`` updates while the
-environment waits (the robot on the page freezes for as long as they take: 64 updates every 64 steps are about a
-second on a small CPU). Here the model's own loop still collects (with its callbacks, buffers, logging and
+environment waits (the robot on the page freezes for as long as they take: 64 updates every 64 steps are seconds
+on a small, busy CPU). Here the model's own loop still collects (with its callbacks, buffers, logging and
 checkpoints unchanged) but makes no update itself; the learner thread calls the model's own ``train`` one update
 at a time on the same replay buffers, keeping up to ``updates_per_step`` updates per environment step (by default
-the entry's ``gradient_steps / train_freq``). Acting, storing a transition and dumping the logs take a lock that
-the learner takes for each update, and the actor goes first whenever it waits, so a step waits for at most one
-update. How many updates each step got is measured (:meth:`ConcurrentLearner.stats`, logged as
-``live/updates_per_step``): on a slow machine it falls below the asked ratio instead of slowing the robot.
+the entry's ``gradient_steps / train_freq``), as far as the machine lets it. The acting thread never waits for an
+update: it acts with its own copy of the policy (:attr:`ConcurrentLearner.acting_policy`; SB3's policies keep
+per-call state, such as the last action distribution, so two threads cannot share one), into which the learner
+publishes its weights after an update at most every ``publish_every`` seconds, under a lock held for the copy only.
+The replay buffers are shared (the actor appends, the learner samples, as in Hogwild!), and the logger's calls are
+locked. How many updates each step got is measured
+(:meth:`ConcurrentLearner.stats`, logged as ``live/updates_per_step``): on a slow machine it falls below the asked
+ratio instead of slowing the robot.
 
 The updates interleave with the steps by timing, so a concurrent run is not bit-reproducible from its seed. What a
 person taught is: the session file records every transition and its feedback, and
@@ -20,6 +24,7 @@ person taught is: the session file records every transition and its feedback, an
 
 from __future__ import annotations
 
+import copy
 import threading
 import time
 from typing import Any
@@ -28,8 +33,8 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Conve
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
-#: The model's methods that touch the policy, the buffers, the target networks or the logger from the acting thread.
-ACTOR_METHODS = ("_sample_action", "_store_transition", "_dump_logs", "_on_step")
+#: The logger's methods both threads call (locked: a dump must not iterate while an update records).
+LOGGER_METHODS = ("record", "record_mean", "dump")
 
 
 def default_updates_per_step(model: OffPolicyAlgorithm) -> float:
@@ -42,6 +47,16 @@ def default_updates_per_step(model: OffPolicyAlgorithm) -> float:
     return 1.0 if gradient_steps < 0 else gradient_steps / train_freq.frequency
 
 
+class _ActingView:
+    """The model as the acting thread sees it: its attributes, but the acting copy of the policy."""
+
+    def __init__(self, model: OffPolicyAlgorithm, policy: Any):
+        self.__dict__["_model"], self.__dict__["policy"] = model, policy
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.__dict__["_model"], name)
+
+
 class _Watch(BaseCallback):
     """Wakes the learner after every step, and stops training when the learner failed."""
 
@@ -49,9 +64,10 @@ class _Watch(BaseCallback):
         super().__init__()
         self.learner = learner
 
-    def _on_training_start(self) -> None:  # after SB3 has (re)set num_timesteps: updates are owed from here
+    def _on_training_start(self) -> None:  # after SB3 has (re)set num_timesteps and its logger
         model = self.learner.model
-        self.learner._counted_from = max(model.learning_starts, model.num_timesteps)
+        self.learner._counted_from = max(model.learning_starts, model.num_timesteps)  # updates are owed from here
+        self.learner._lock_logger(model.logger)
 
     def _on_step(self) -> bool:
         self.learner._wake.set()
@@ -68,9 +84,10 @@ class ConcurrentLearner:
     :param model: an off-policy model of SB3 or of this package (CAIR, SAC, DQN-TAMER, ...)
     :param updates_per_step: updates per environment step to keep up to (after ``learning_starts``); default
         :func:`default_updates_per_step`
+    :param publish_every: seconds between publications of the learner's weights to the acting policy (at most)
     """
 
-    def __init__(self, model: OffPolicyAlgorithm, updates_per_step: float | None = None):
+    def __init__(self, model: OffPolicyAlgorithm, updates_per_step: float | None = None, publish_every: float = 0.05):
         if not isinstance(model, OffPolicyAlgorithm):
             raise ValueError(
                 f"ConcurrentLearner trains off-policy models (a replay buffer the learner samples while the actor "
@@ -80,37 +97,41 @@ class ConcurrentLearner:
             updates_per_step = default_updates_per_step(model)
         if isinstance(updates_per_step, bool) or not isinstance(updates_per_step, (int, float)) or not updates_per_step > 0:
             raise ValueError(f"updates_per_step must be a positive number, got {updates_per_step!r}.")
-        self.model, self.updates_per_step = model, float(updates_per_step)
+        if isinstance(publish_every, bool) or not isinstance(publish_every, (int, float)) or not publish_every >= 0:
+            raise ValueError(f"publish_every must be a non-negative number of seconds, got {publish_every!r}.")
+        self.model, self.updates_per_step, self.publish_every = model, float(updates_per_step), float(publish_every)
+        self.acting_policy: Any = None
+        self.publications = 0
+        self._publish_lock = threading.Lock()
+        self._published_at = 0.0
         self.updates = 0
         self.error: BaseException | None = None
         self.learner_seconds = 0.0  # time spent in updates
-        self.longest_actor_wait = 0.0  # the longest an actor call waited for the lock (an update under way)
-        self._lock = threading.Lock()
-        self._actor_waiting = 0
+        self._log_lock = threading.Lock()
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._counted_from: int | None = None
+        self._locked_logger: Any = None
 
-    # ------------------------------------------------------------------ the actor's side
+    def _lock_logger(self, logger: Any) -> None:
+        def locked(method: Any) -> Any:
+            def call(*args: Any, **kwargs: Any) -> Any:
+                with self._log_lock:
+                    return method(*args, **kwargs)
 
-    def _actor(self, method: Any) -> Any:
-        def locked(*args: Any, **kwargs: Any) -> Any:
-            self._actor_waiting += 1  # (only the acting thread changes it)
-            started = time.perf_counter()
-            with self._lock:
-                self._actor_waiting -= 1
-                self.longest_actor_wait = max(self.longest_actor_wait, time.perf_counter() - started)
-                return method(*args, **kwargs)
+            return call
 
-        return locked
+        for name in LOGGER_METHODS:
+            setattr(logger, name, locked(getattr(logger, name)))
+        self._locked_logger = logger
 
     def learn(self, total_timesteps: int, callback: Any = None, **kwargs: Any) -> OffPolicyAlgorithm:
         """``model.learn(total_timesteps, callback, **kwargs)`` with the updates in the learner thread."""
         model = self.model
         gradient_steps = model.gradient_steps
-        for name in ACTOR_METHODS:
-            setattr(model, name, self._actor(getattr(model, name)))
         model.gradient_steps = 0  # SB3's loop collects and makes no update itself
+        self.acting_policy = copy.deepcopy(model.policy)
+        model.predict = self._predict  # type: ignore[method-assign]  (the model's own predict, on the acting copy)
         learner = threading.Thread(target=self._learn, name="sb3-cair-learner", daemon=True)
         self._stop.clear()
         self._counted_from = None
@@ -129,11 +150,29 @@ class ConcurrentLearner:
             self._wake.set()
             learner.join()
             model.gradient_steps = gradient_steps
-            for name in ACTOR_METHODS:
-                model.__dict__.pop(name, None)  # the class's methods again (and nothing of this in a saved model)
+            model.__dict__.pop("predict", None)  # the class's predict again (and nothing of this in a saved model)
+            if self._locked_logger is not None:
+                for name in LOGGER_METHODS:
+                    self._locked_logger.__dict__.pop(name, None)  # the logger's own methods again
         if self.error is not None:
             raise RuntimeError(f"the learner thread failed: {self.error!r}") from self.error
         return model
+
+    def _predict(self, *args: Any, **kwargs: Any) -> Any:
+        """The model's class's ``predict`` (epsilon-greedy for DQN, ...) on a view whose policy is the acting copy."""
+        model = self.model
+        with self._publish_lock:
+            result = type(model).predict(_ActingView(model, self.acting_policy), *args, **kwargs)  # type: ignore[arg-type]
+            trust = getattr(self.acting_policy, "last_trust", None)
+        if trust is not None:  # CAIR's rollout statistics read it from the model's policy
+            model.policy.last_trust = trust
+        return result
+
+    def _publish(self) -> None:
+        with self._publish_lock:
+            self.acting_policy.load_state_dict(self.model.policy.state_dict())
+        self._published_at = time.perf_counter()
+        self.publications += 1
 
     # ------------------------------------------------------------------ the learner's side
 
@@ -149,18 +188,17 @@ class ConcurrentLearner:
                     self._wake.wait(timeout=0.05)
                     self._wake.clear()
                     continue
-                while self._actor_waiting and not self._stop.is_set():  # the robot goes first
-                    time.sleep(0.0002)
-                with self._lock:
-                    started = time.perf_counter()
-                    model.train(gradient_steps=1, batch_size=model.batch_size)
-                    self.learner_seconds += time.perf_counter() - started
-                    self.updates += 1
+                started = time.perf_counter()
+                model.train(gradient_steps=1, batch_size=model.batch_size)
+                self.learner_seconds += time.perf_counter() - started
+                self.updates += 1
+                if time.perf_counter() - self._published_at >= self.publish_every:
+                    self._publish()
         except BaseException as error:  # reported to the acting thread, which stops and raises it
             self.error = error
 
     def stats(self) -> dict[str, Any]:
-        """Updates made, steps since learning started, the achieved updates per step, and the actor's longest wait."""
+        """Updates made, steps since learning started, the achieved and asked updates per step, seconds per update."""
         start = self._counted_from if self._counted_from is not None else self.model.learning_starts
         steps = max(0, self.model.num_timesteps - start)
         return {
@@ -169,5 +207,5 @@ class ConcurrentLearner:
             "updates_per_step": self.updates / steps if steps else None,
             "updates_per_step_asked": self.updates_per_step,
             "seconds_per_update": self.learner_seconds / self.updates if self.updates else None,
-            "longest_actor_wait_s": self.longest_actor_wait,
+            "publications": self.publications,
         }
