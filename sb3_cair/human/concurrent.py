@@ -131,7 +131,8 @@ class ConcurrentLearner:
         gradient_steps = model.gradient_steps
         model.gradient_steps = 0  # SB3's loop collects and makes no update itself
         self.acting_policy = copy.deepcopy(model.policy)
-        model.predict = self._predict  # type: ignore[method-assign]  (the model's own predict, on the acting copy)
+        # the model's own predict, on the acting copy
+        model.predict = self._predict  # type: ignore[method-assign]
         learner = threading.Thread(target=self._learn, name="sb3-cair-learner", daemon=True)
         self._stop.clear()
         self._counted_from = None
