@@ -130,6 +130,7 @@ def test_checkpoint_files_and_manifest(tmp_path):
     model.learn(200, callback=callback)
     manifest = json.loads((tmp_path / "cair_latest.json").read_text())
     assert manifest["num_timesteps"] == 160  # between collection rounds: 40, 80, ..., 160 (200 is the end)
+    assert manifest["algo"] == "sb3_cair.cair.cair:CAIR"  # load_latest_checkpoint needs no algo=
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == sorted(
         ["cair_latest.json", "cair_120_steps.zip", "cair_160_steps.zip"]
@@ -154,6 +155,14 @@ def test_bad_checkpoint_folders_say_what_is_wrong(tmp_path):
     (tmp_path / "cair_latest.json").write_text(json.dumps(record))
     with pytest.raises(ValueError, match="not there"):
         latest_checkpoint(tmp_path)
+    (tmp_path / "gone.zip").write_text("")
+    with pytest.raises(ValueError, match="does not record which algorithm"):  # an older manifest: algo= needed
+        load_latest_checkpoint(tmp_path)
+    for algo, match in (("os:path", "not a Stable-Baselines3 algorithm"), ("no_such_module:X", "cannot be imported"),
+                        (7, "module:Class")):  # fmt: skip
+        (tmp_path / "cair_latest.json").write_text(json.dumps({**record, "algo": algo}))
+        with pytest.raises(ValueError, match=match):
+            load_latest_checkpoint(tmp_path)
     with pytest.raises(ValueError, match="save_freq"):
         AtomicCheckpointCallback(0, tmp_path)
     with pytest.raises(ValueError, match="keep_last"):

@@ -35,6 +35,7 @@ checkpoints you trust.
 
 from __future__ import annotations
 
+import importlib
 import json
 import os
 from pathlib import Path
@@ -42,6 +43,7 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3 import HerReplayBuffer
+from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.type_aliases import GymEnv
 
@@ -163,7 +165,9 @@ class AtomicCheckpointCallback(CheckpointCallback):
                 files[part] = paths[part].name
                 written.append(paths[part])
         manifest = folder / f"{self.name_prefix}{MANIFEST_SUFFIX}"
-        record: dict[str, Any] = {"num_timesteps": int(self.model.num_timesteps), **files}
+        algo = type(self.model)
+        record: dict[str, Any] = {"num_timesteps": int(self.model.num_timesteps), **files,
+                                  "algo": f"{algo.__module__}:{algo.__qualname__}"}  # fmt: skip
         if self.restart:  # a resumed run reseeds with it (restart)
             record["restart_seed"] = restart_seed(self.model.seed, self.model.num_timesteps)
         _replace_atomically(lambda path: Path(path).write_text(json.dumps(record, indent=1)), manifest)
@@ -180,8 +184,9 @@ class AtomicCheckpointCallback(CheckpointCallback):
 def latest_checkpoint(save_path: str | os.PathLike, name_prefix: str = "cair") -> dict[str, Any] | None:
     """
     The latest complete checkpoint in ``save_path``: ``num_timesteps``, the paths of ``model``, ``replay_buffer`` and
-    ``vecnormalize`` (``None`` where not saved) and ``restart_seed`` (``None`` unless it is a restart point);
-    ``None`` if there is no checkpoint.
+    ``vecnormalize`` (``None`` where not saved), ``restart_seed`` (``None`` unless it is a restart point) and
+    ``algo``, the class that saved it as ``"module:Class"`` (``None`` in older manifests); ``None`` if there is no
+    checkpoint.
 
     :raises ValueError: if the manifest is not one :class:`AtomicCheckpointCallback` wrote, or names a missing file
     """
@@ -203,7 +208,27 @@ def latest_checkpoint(save_path: str | os.PathLike, name_prefix: str = "cair") -
     if missing:
         raise ValueError(f"{manifest} names files that are not there: {missing}; were they moved or deleted?")
     seed = record.get("restart_seed")
-    return {"num_timesteps": steps, **paths, "restart_seed": int(seed) if seed is not None else None}
+    algo = record.get("algo")
+    if algo is not None and not isinstance(algo, str):
+        raise ValueError(f"{manifest}: 'algo' must name a class as 'module:Class', got {algo!r}.")
+    return {"num_timesteps": steps, **paths, "restart_seed": int(seed) if seed is not None else None, "algo": algo}
+
+
+def algorithm_class(name: str) -> type[BaseAlgorithm]:
+    """The algorithm class a manifest names (``"module:Class"``); only subclasses of SB3's ``BaseAlgorithm``."""
+    module_name, _, qualname = name.partition(":")
+    try:
+        value: Any = importlib.import_module(module_name)
+        for part in qualname.split("."):
+            value = getattr(value, part)
+    except (ImportError, AttributeError, ValueError) as error:
+        raise ValueError(
+            f"the checkpoint was saved by {name!r}, which cannot be imported here ({error}); install the package "
+            "that defines it, or pass algo= to load_latest_checkpoint."
+        ) from None
+    if not (isinstance(value, type) and issubclass(value, BaseAlgorithm)):
+        raise ValueError(f"the checkpoint names {name!r}, which is not a Stable-Baselines3 algorithm class.")
+    return value
 
 
 def load_latest_checkpoint(
@@ -222,16 +247,20 @@ def load_latest_checkpoint(
     :param save_path: the folder given to :class:`AtomicCheckpointCallback`
     :param env: the environment to continue on
     :param name_prefix: the callback's ``name_prefix``
-    :param algo: the class that saved the model (default :class:`~sb3_cair.CAIR`)
+    :param algo: the class that saved the model (default: the one the manifest records; manifests written before
+        it recorded one need it)
     :param load_kwargs: passed to ``algo.load``
     """
     checkpoint = latest_checkpoint(save_path, name_prefix)
     if checkpoint is None:
         return None
     if algo is None:
-        from sb3_cair.cair import CAIR
-
-        algo = CAIR
+        if checkpoint["algo"] is None:
+            raise ValueError(
+                f"the checkpoint in {save_path} does not record which algorithm saved it (an older manifest): "
+                "pass algo= (e.g. algo=CAIR)."
+            )
+        algo = algorithm_class(checkpoint["algo"])
     model = algo.load(checkpoint["model"], env=env, **load_kwargs)  # type: ignore[attr-defined]
     if checkpoint["replay_buffer"] is not None:
         model.load_replay_buffer(checkpoint["replay_buffer"])
