@@ -318,9 +318,13 @@ def test_files_of_the_wrong_kind(tmp_path):
         DQNTAMER.load(tmp_path / "dqn")
     cair = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=TINY, buffer_size=100, teach_buffer_size=10)
     cair.save_replay_buffer(tmp_path / "cair.pkl")
-    with pytest.raises(ValueError, match="weighted feedback buffer"):
+    with pytest.raises(ValueError, match="holds CAIR's buffers"):
         model.load_replay_buffer(tmp_path / "cair.pkl")
     assert model.h_buffer.size() == 20  # nothing lost
+    # ... and the other way round: CAIR refuses DQN-TAMER's file, and keeps its own buffers.
+    with pytest.raises(ValueError, match=r"holds DQNTAMER's buffers \(its feedback buffer is its 'h_buffer'\)"):
+        cair.load_replay_buffer(tmp_path / "buffers.pkl")
+    assert cair.teach_buffer.buffer_size == 10 and cair.replay_buffer.buffer_size == 100
 
 
 def test_sparse_oracle_rate_reaches_the_learner():
@@ -420,3 +424,33 @@ def test_h_from_start_acts_on_h_during_the_warm_up():
 def test_tamer_options_bad_values(kwargs):
     with pytest.raises(ValueError, match="must be"):
         DQNTAMER("MlpPolicy", half_plane_teacher(), policy_kwargs=TINY, **kwargs)
+
+
+def test_the_feedback_mixin_checks_its_place_and_its_declarations():
+    from stable_baselines3 import SAC
+
+    from sb3_cair.common.collect import FeedbackCollector
+
+    with pytest.raises(TypeError, match=r"must list FeedbackCollector before"):
+
+        class Bypassed(SAC, FeedbackCollector):  # the SB3 algorithm first: its methods would bypass the mixin's
+            def _credit(self, *args):
+                pass
+
+    with pytest.raises(TypeError, match="must declare feedback_buffer_name"):
+
+        class Undeclared(FeedbackCollector, SAC):
+            def _credit(self, *args):
+                pass
+
+    class Declared(FeedbackCollector, SAC):
+        feedback_buffer_name = "my_buffer"
+        feedback_learner = "my learner"
+
+        def _credit(self, *args):
+            pass
+
+    # The mixin keeps its own state out of saved models, without the algorithm listing it.
+    for algo in (CAIR, DQNTAMER):
+        assert set(FeedbackCollector.FEEDBACK_STATE) <= set(algo._excluded_save_params(algo.__new__(algo)))
+    assert Declared.feedback_buffer_name == "my_buffer"

@@ -27,7 +27,7 @@ from sb3_cair.cair.policies import (
     validate_trust_filter,
 )
 from sb3_cair.common.buffers import DictFeedbackReplayBuffer, FeedbackReplayBuffer
-from sb3_cair.common.collect import FeedbackCollector, check_feedback_settings
+from sb3_cair.common.collect import FeedbackCollector
 from sb3_cair.common.feedback import FEEDBACK_KEY
 
 SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
@@ -160,6 +160,9 @@ class CAIR(FeedbackCollector, SAC):
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
     """
 
+    feedback_buffer_name: ClassVar[str] = "teach_buffer"
+    feedback_learner: ClassVar[str] = "Teach learner"
+
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": MlpPolicy,
         "CnnPolicy": CnnPolicy,
@@ -248,7 +251,7 @@ class CAIR(FeedbackCollector, SAC):
             raise ValueError(f"teach_buffer_size must be a positive integer, got {teach_buffer_size!r}.")
         if not 0.0 <= float(teach_gamma) <= 1.0:
             raise ValueError(f"teach_gamma must be in [0, 1], got {teach_gamma!r}.")
-        check_feedback_settings(feedback_key, feedback_horizon)
+        self._init_feedback(feedback_key, feedback_horizon)  # checked before SB3 builds anything
 
         super().__init__(
             policy_class,
@@ -289,7 +292,6 @@ class CAIR(FeedbackCollector, SAC):
         self._teach_added = 0  # feedback transitions stored so far
         self._teach_added_at_update: int | None = None  # ... when Teach's update schedule last looked
         self._teach_update_credit = 0.0
-        self._init_feedback(feedback_key, feedback_horizon)
         self.teach_buffer = None  # type: ignore[assignment]
         self.teach_log_ent_coef: th.Tensor | None = None
         self.teach_ent_coef_optimizer: th.optim.Adam | None = None
@@ -335,7 +337,6 @@ class CAIR(FeedbackCollector, SAC):
                 device=self.device,
                 n_envs=1,  # feedback transitions are stored one at a time
             )
-        self._reset_recent(self.n_envs)
 
     def _create_aliases(self) -> None:
         super()._create_aliases()
@@ -566,7 +567,6 @@ class CAIR(FeedbackCollector, SAC):
             "teach_buffer",
             "teach_batch_norm_stats",
             "teach_batch_norm_stats_target",
-            *self.FEEDBACK_STATE,
         ]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:

@@ -38,15 +38,21 @@ class DictFeedbackReplayBuffer(DictReplayBuffer):
 @dataclass
 class CAIRReplayBuffers:
     """
-    What :meth:`CAIR.save_replay_buffer` writes: both learners' buffers and the recent transitions that
-    delayed feedback may still be credited to, so a resumed run loses nothing.
+    What ``save_replay_buffer`` of a feedback learner (:class:`~sb3_cair.common.collect.FeedbackCollector`: CAIR,
+    DQN-TAMER, Deep TAMER) writes: the reward learner's buffer, the feedback buffer and the recent transitions that
+    delayed feedback may still be credited to, so a resumed run loses nothing. (The name and the ``teach`` field
+    are CAIR's, kept so that older files load.)
 
-    :param env: the Env learner's buffer (every transition, environment reward)
-    :param teach: the Teach learner's buffer (transitions that received feedback, reward = feedback)
+    :param env: the reward learner's buffer (every transition, environment reward)
+    :param teach: the feedback buffer (transitions that received feedback): CAIR's Teach buffer, DQN-TAMER's H buffer
     :param recent: per environment, the most recent transitions (oldest first)
+    :param algo: the class that wrote the file (``None`` in files written before it was recorded)
+    :param feedback_buffer_name: the writer's attribute for the feedback buffer (``"teach_buffer"``, ``"h_buffer"``)
     """
 
     env: ReplayBuffer
     teach: ReplayBuffer
     recent: list[list[Any]] = field(default_factory=list)
     format_version: int = 1
+    algo: str | None = None
+    feedback_buffer_name: str | None = None

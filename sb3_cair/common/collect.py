@@ -9,9 +9,10 @@ credited transition to the algorithm's :meth:`FeedbackCollector._credit`. It als
 buffer beside SB3's replay buffer (:meth:`save_replay_buffer`, :meth:`load_replay_buffer`), with the recent
 transitions, so a resumed run loses nothing, and it logs the feedback rates.
 
-An algorithm using it sets ``feedback_buffer_name`` (the attribute holding its feedback buffer), calls
-:meth:`_init_feedback` in ``__init__`` and :meth:`_reset_recent` in ``_setup_model``, implements ``_credit``,
-and adds :attr:`FEEDBACK_STATE` to its ``_excluded_save_params``.
+An algorithm using it lists it before its SB3 algorithm (checked when the class is created), declares
+``feedback_buffer_name`` (the attribute holding its feedback buffer) and ``feedback_learner`` (what learns from it,
+for messages), calls :meth:`_init_feedback` first in ``__init__``, and implements ``_credit``. The mixin resets its
+recent transitions in ``_setup_model`` and keeps its state out of saved models (``_excluded_save_params``) itself.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 from stable_baselines3.common.buffers import ReplayBuffer
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
@@ -70,7 +72,7 @@ def starts_with(path: str | pathlib.Path | io.BufferedIOBase, magic: bytes) -> b
 
 
 def check_finite(
-    new_obs: np.ndarray | dict[str, np.ndarray], reward: np.ndarray, infos: list[dict[str, Any]], algo: str = "CAIR"
+    new_obs: np.ndarray | dict[str, np.ndarray], reward: np.ndarray, infos: list[dict[str, Any]], algo: str
 ) -> None:
     """Refuse a step whose observation (terminal ones included) or reward holds NaN or inf, before it is stored:
     one such value in a replay buffer spoils every batch that samples it."""
@@ -109,12 +111,35 @@ class FeedbackCollector(abc.ABC):
     (see the module docstring).
     """
 
-    #: The attribute that holds the algorithm's feedback buffer (saved by :meth:`save_replay_buffer`).
-    feedback_buffer_name: ClassVar[str] = "teach_buffer"
-    #: What learns from that buffer, for messages.
-    feedback_learner: ClassVar[str] = "Teach learner"
-    #: Attributes that are rebuilt, not saved with the model (add them to ``_excluded_save_params``).
+    #: The attribute that holds the algorithm's feedback buffer (saved by :meth:`save_replay_buffer`); each algorithm
+    #: declares it.
+    feedback_buffer_name: ClassVar[str]
+    #: What learns from that buffer, for messages (each algorithm declares it).
+    feedback_learner: ClassVar[str]
+    #: Attributes that are rebuilt, not saved with the model (the mixin's ``_excluded_save_params`` adds them).
     FEEDBACK_STATE: ClassVar[list[str]] = ["_recent", "_history_unknown", "_dropped_credit_warned"]
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        mro = cls.__mro__
+        algorithm = next((base for base in mro if base is OffPolicyAlgorithm), None)
+        if algorithm is None or mro.index(FeedbackCollector) > mro.index(algorithm):
+            raise TypeError(
+                f"{cls.__name__} must list FeedbackCollector before its Stable-Baselines3 off-policy algorithm, as in "
+                f"class {cls.__name__}(FeedbackCollector, SAC): otherwise the algorithm's own methods bypass the "
+                "mixin's (feedback is never read or stored)."
+            )
+        if not getattr(cls._credit, "__isabstractmethod__", False):  # a concrete algorithm declares its names
+            for name in ("feedback_buffer_name", "feedback_learner"):
+                if not isinstance(getattr(cls, name, None), str):
+                    raise TypeError(f"{cls.__name__} must declare {name} (a string): see FeedbackCollector.")
+
+    def _setup_model(self) -> None:
+        super()._setup_model()  # type: ignore[misc]
+        self._reset_recent(self.n_envs)
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), *self.FEEDBACK_STATE]  # type: ignore[misc]
 
     feedback_key: str
     feedback_horizon: int
@@ -125,6 +150,7 @@ class FeedbackCollector(abc.ABC):
     env: Any
 
     def _init_feedback(self, feedback_key: str, feedback_horizon: int) -> None:
+        """Check and set the feedback settings; call it first in the constructor (before SB3 builds anything)."""
         check_feedback_settings(feedback_key, feedback_horizon)
         self.feedback_key = feedback_key
         self.feedback_horizon = int(feedback_horizon)
@@ -275,9 +301,9 @@ class FeedbackCollector(abc.ABC):
         """
         assert self.replay_buffer is not None, "The replay buffer is not defined"
         recent = [list(r) for r in self._recent]
-        save_to_pkl(
-            path, CAIRReplayBuffers(self.replay_buffer, getattr(self, self.feedback_buffer_name), recent), self.verbose
-        )
+        buffers = CAIRReplayBuffers(self.replay_buffer, getattr(self, self.feedback_buffer_name), recent,
+                                    algo=self._algo_name, feedback_buffer_name=self.feedback_buffer_name)  # fmt: skip
+        save_to_pkl(path, buffers, self.verbose)
 
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
         """
@@ -299,6 +325,12 @@ class FeedbackCollector(abc.ABC):
             ) from None
         feedback_buffer = getattr(self, self.feedback_buffer_name)
         if isinstance(loaded, CAIRReplayBuffers):
+            written_for = getattr(loaded, "feedback_buffer_name", None)  # (None in older files: the kind check below)
+            if written_for is not None and written_for != self.feedback_buffer_name:
+                raise ValueError(
+                    f"{path} holds {loaded.algo}'s buffers (its feedback buffer is its {written_for!r}), not {name}'s: "
+                    f"give a file written by {name}.save_replay_buffer."
+                )
             env_buffer, feedback_buffer, recent = loaded.env, loaded.teach, loaded.recent
         elif isinstance(loaded, ReplayBuffer):
             warnings.warn(

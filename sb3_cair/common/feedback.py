@@ -127,7 +127,7 @@ def validate_weights(value: Any, key: str, n_offsets: int, where: str = "") -> t
     return result
 
 
-def missing_feedback_error(key: str, where: str = "", algo: str = "CAIR") -> ValueError:
+def missing_feedback_error(key: str, where: str, algo: str) -> ValueError:
     """The error raised when a step's info has no feedback: it says how to fix it."""
     return ValueError(
         f"{algo} needs teacher feedback in every step's info under the key {key!r}, but the info{where} has no such key. "

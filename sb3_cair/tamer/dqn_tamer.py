@@ -16,7 +16,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.dqn import DQN
 
-from sb3_cair.common.collect import FeedbackCollector, check_feedback_settings
+from sb3_cair.common.collect import FeedbackCollector
 from sb3_cair.common.feedback import FEEDBACK_KEY
 from sb3_cair.tamer.buffers import DictWeightedFeedbackBuffer, WeightedFeedbackBuffer
 from sb3_cair.tamer.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, TAMERPolicy, validate_alpha
@@ -167,7 +167,7 @@ class DQNTAMER(FeedbackCollector, DQN):
         decay = validate_alpha("alpha_h_decay", alpha_h_decay)
         if not 0.0 < decay <= 1.0:
             raise ValueError(f"alpha_h_decay must be in (0, 1] (1: alpha_h stays as it is), got {alpha_h_decay!r}.")
-        check_feedback_settings(feedback_key, feedback_horizon)
+        self._init_feedback(feedback_key, feedback_horizon)  # checked before SB3 builds anything
         self.alpha_h_decay = decay
         self.h_buffer_size = _positive_int("h_buffer_size", h_buffer_size)
         self.h_batch_size = _positive_int("h_batch_size", h_batch_size)
@@ -201,7 +201,6 @@ class DQNTAMER(FeedbackCollector, DQN):
             device=device,
             _init_setup_model=False,
         )
-        self._init_feedback(feedback_key, feedback_horizon)
         self.h_buffer = None  # type: ignore[assignment]
         self._h_n_updates = 0
         self._h_steps_since_update = 0
@@ -221,7 +220,6 @@ class DQNTAMER(FeedbackCollector, DQN):
             self.h_buffer = buffer_class(
                 self.h_buffer_size, self.observation_space, self.action_space, device=self.device, n_envs=1
             )
-        self._reset_recent(self.n_envs)
 
     def _create_aliases(self) -> None:
         super()._create_aliases()
@@ -328,7 +326,7 @@ class DQNTAMER(FeedbackCollector, DQN):
     # ------------------------------------------------------------------ saving
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "h_net", "h_buffer", "_h_new", "_h_losses", *self.FEEDBACK_STATE]
+        return [*super()._excluded_save_params(), "h_net", "h_buffer", "_h_new", "_h_losses"]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, variables = super()._get_torch_save_params()
