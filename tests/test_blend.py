@@ -130,3 +130,82 @@ def test_gym_space_checks_unchanged():
     actions, _ = model.predict(obs)
     assert isinstance(env.action_space, gym.spaces.Box)
     assert np.all(actions <= 2.0) and np.all(actions >= -2.0)
+
+
+# ------------------------------------------------------------------ handing control back to Env (not in the paper)
+
+
+def test_trust_scale_multiplies_the_trust_and_one_is_the_papers_blend():
+    rng = np.random.default_rng(1)
+    mu_env, mu_teach = th.as_tensor(rng.normal(size=(16, 3))), th.as_tensor(rng.normal(size=(16, 3)))
+    sigma = th.as_tensor(np.exp(rng.uniform(-2, 0, size=(16, 3))))
+    paper_mean, paper_delta = cair_blend(mu_env, sigma, mu_teach, 0.9, "kl")
+    for scale in (1.0, th.ones(16, 1)):
+        mean, delta = cair_blend(mu_env, sigma, mu_teach, 0.9, "kl", trust_scale=scale)
+        assert th.equal(mean, paper_mean) and th.equal(delta, paper_delta)
+    mean, delta = cair_blend(mu_env, sigma, mu_teach, 0.9, "kl", trust_scale=0.0)
+    assert th.equal(delta, th.zeros_like(delta)) and th.allclose(mean, mu_env)
+    per_state = th.linspace(0, 1, 16).unsqueeze(1)  # one factor per state, broadcast over the action dims
+    _, delta = cair_blend(mu_env, sigma, mu_teach, 0.9, "kl", trust_scale=per_state)
+    np.testing.assert_allclose(delta.numpy(), (paper_delta * per_state).numpy(), rtol=1e-12)
+    _, clipped = cair_blend(mu_env, sigma, mu_teach, 0.9, "kl", trust_scale=3.0)  # never above the paper's trust
+    assert th.equal(clipped, paper_delta)
+
+
+class StubCritic(th.nn.Module):
+    """Twin critics Q_j(s, a) = -slope * sum(a) + offset_j: they prefer small actions, and disagree by the offsets."""
+
+    def __init__(self, slope: float, offsets: tuple[float, float]):
+        super().__init__()
+        self.slope, self.offsets = slope, offsets
+
+    def forward(self, obs, action):
+        q = -self.slope * action.sum(dim=1, keepdim=True)
+        return tuple(q + offset for offset in self.offsets)
+
+
+def test_soft_q_filter_leaves_the_blend_to_an_unsure_critic_and_hands_over_to_a_sure_one():
+    model = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, trust_filter="soft_q", seed=0)
+    policy = model.policy
+    obs = th.zeros(3, 3)
+    mean_env = th.zeros(3, 1)
+    mean_teach = th.tensor([[1.0], [-1.0], [0.02]])  # worse, better, slightly worse than Env's action (Q prefers small)
+
+    def scale(slope, offsets):
+        policy.critic = StubCritic(slope, offsets)
+        return policy._soft_q_scale(obs, mean_env, mean_teach).squeeze(1)
+
+    flat = scale(0.0, (0.0, 0.0))  # an untrained, flat critic: the paper's blend
+    assert th.equal(flat, th.ones(3))
+    sure = scale(10.0, (0.0, 0.05))  # twin critics that agree: Teach's worse action loses its trust
+    assert sure[0] < 1e-6 and sure[1] == 1.0 and sure[2] < 0.1
+    unsure = scale(10.0, (0.0, 50.0))  # twin critics 50 apart: a gap of 0.2 is within their doubt
+    assert unsure[0] > 0.99 * 2 / (1 + np.exp(10 * np.tanh(1.0) / 50)) and unsure[1] == 1.0 and unsure[2] > 0.99
+    with pytest.raises(ValueError, match="soft_q"):
+        CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, trust_filter="sof_q")
+
+
+def test_trust_follows_the_teachers_engagement():
+    from sb3_cair.teachers import CallableTeacher
+
+    step = {"n": 0}
+
+    def teacher(o, a, r, no, t, i):  # every 5th step for 300 steps, then silent for good
+        step["n"] += 1
+        return (1 if step["n"] % 5 == 0 else 0) if step["n"] <= 300 else 0
+
+    env = CallableTeacher(gym.make("Pendulum-v1"), teacher)
+    model = CAIR("MlpPolicy", env, policy_kwargs=SMALL, learning_starts=10_000, engagement_window=50, seed=0)
+    model.learn(300)
+    assert model.policy.engagement_scale == pytest.approx(1.0, abs=0.11)  # a sparse teacher at their own pace
+    model.learn(30, reset_num_timesteps=False)
+    partly = model.policy.engagement_scale
+    model.learn(60, reset_num_timesteps=False)
+    assert 0.0 < partly < 1.0 and model.policy.engagement_scale == 0.0  # silent for a whole window: Env acts
+    obs = th.as_tensor(env.observation_space.sample()).unsqueeze(0)
+    assert th.equal(model.policy.trust(obs), th.zeros(1, 1))
+    for bad in (0, -5, 2.5, True):
+        with pytest.raises(ValueError, match="engagement_window"):
+            CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, engagement_window=bad)
+    default = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL)
+    assert default.engagement_window is None and default.policy.engagement_scale == 1.0

@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import io
 import pathlib
+from collections import deque
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any, ClassVar, TypeVar
@@ -132,8 +133,14 @@ class CAIR(FeedbackCollector, SAC):
     :param trust: how the trust is measured: ``"kl"`` (the paper's KL divergence, default),
         ``"reference"`` (the authors' code, which divides by sigma instead of sigma^2) or ``"squashed"`` (the gap
         between the squashed means); see ``cair_blend``
-    :param trust_filter: ``None`` (the paper's blend, default) or ``"q"``: follow Teach in a state only where Env's
-        critic rates Teach's action at least as high as Env's own (a Q-filter); see ``CAIRPolicy``
+    :param trust_filter: ``None`` (the paper's blend, default), ``"q"``: follow Teach in a state only where Env's
+        critic rates Teach's action at least as high as Env's own (a Q-filter), or ``"soft_q"``: scale the trust
+        by how surely Env's twin critics rate Teach's action below Env's own; see ``CAIRPolicy``
+    :param engagement_window: ``None`` (the paper's, default) or a number of steps ``w``: the trust follows the
+        teacher's engagement (not in the paper). It is scaled by ``min(1, r_w / r)``, with ``r_w`` the share of
+        the last ``w`` steps that carried feedback and ``r`` that share since the teacher first spoke, so that a
+        teacher who stops gives control back to Env within about ``w`` steps, while one who keeps their own
+        pace, however sparse, keeps the paper's blend
     :param teach_learning_rate: Teach learner's learning rate (float or schedule)
     :param teach_buffer_size: size of the Teach learner's replay buffer (feedback transitions only)
     :param teach_gamma: the Teach learner's discount factor
@@ -197,6 +204,7 @@ class CAIR(FeedbackCollector, SAC):
         kappa: float = 0.9,
         trust: str = "kl",
         trust_filter: str | None = None,
+        engagement_window: int | None = None,
         teach_learning_rate: float | Schedule = 1e-3,
         teach_buffer_size: int = 100_000,
         teach_gamma: float = 0.99,
@@ -251,6 +259,14 @@ class CAIR(FeedbackCollector, SAC):
             raise ValueError(f"teach_buffer_size must be a positive integer, got {teach_buffer_size!r}.")
         if not 0.0 <= float(teach_gamma) <= 1.0:
             raise ValueError(f"teach_gamma must be in [0, 1], got {teach_gamma!r}.")
+        if engagement_window is not None and (
+            isinstance(engagement_window, bool)
+            or not isinstance(engagement_window, (int, np.integer))
+            or engagement_window < 1
+        ):
+            raise ValueError(
+                f"engagement_window must be None (the paper's blend) or a positive number of steps, got {engagement_window!r}."
+            )
         self._init_feedback(feedback_key, feedback_horizon)  # checked before SB3 builds anything
 
         super().__init__(
@@ -292,6 +308,9 @@ class CAIR(FeedbackCollector, SAC):
         self._teach_added = 0  # feedback transitions stored so far
         self._teach_added_at_update: int | None = None  # ... when Teach's update schedule last looked
         self._teach_update_credit = 0.0
+        self.engagement_window = None if engagement_window is None else int(engagement_window)
+        self._engagement_recent: deque[bool] = deque(maxlen=self.engagement_window or 1)
+        self._engagement_counts = [0, 0]  # steps since the teacher first spoke, and those that carried feedback
         self.teach_buffer = None  # type: ignore[assignment]
         self.teach_log_ent_coef: th.Tensor | None = None
         self.teach_ent_coef_optimizer: th.optim.Adam | None = None
@@ -400,11 +419,33 @@ class CAIR(FeedbackCollector, SAC):
             self._trust_count += delta.numel()
         return action, buffer_action
 
+    def _store_transition(self, replay_buffer: Any, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray,
+                          dones: np.ndarray, infos: list[dict[str, Any]]) -> None:  # fmt: skip
+        super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        if self.engagement_window is not None:
+            self._follow_engagement(infos)
+
+    def _follow_engagement(self, infos: list[dict[str, Any]]) -> None:
+        """Update the trust's engagement factor from this step's feedback (see ``engagement_window``)."""
+        for info in infos:  # (the mixin has validated every value)
+            spoke = info.get(self.feedback_key, 0) != 0
+            if spoke or self._engagement_counts[0] > 0:
+                self._engagement_counts[0] += 1
+                self._engagement_counts[1] += int(spoke)
+                self._engagement_recent.append(spoke)
+        steps, spoken = self._engagement_counts
+        if steps > 0:
+            overall = spoken / steps
+            recent = sum(self._engagement_recent) / len(self._engagement_recent)
+            self.policy.engagement_scale = min(1.0, recent / overall)
+
     def dump_logs(self) -> None:
         self._record_feedback_stats(self.logger)
         if self._trust_count > 0:
             self.logger.record("rollout/trust_mean", self._trust_sum / self._trust_count)
         self.logger.record("rollout/teach_buffer_size", self.teach_buffer.size())
+        if self.engagement_window is not None:
+            self.logger.record("rollout/trust_engagement", self.policy.engagement_scale)
         self._reset_rollout_stats()
         super().dump_logs()
 

@@ -16,7 +16,7 @@ from stable_baselines3.sac.policies import Actor, SACPolicy
 #: The trust measures :func:`cair_blend` knows.
 TRUST_OPTIONS = ("kl", "reference", "squashed")
 #: The filters :class:`CAIRPolicy` can apply to the trust (None: none, the paper's CAIR).
-TRUST_FILTERS = (None, "q")
+TRUST_FILTERS = (None, "q", "soft_q")
 
 
 def validate_kappa(kappa: Any) -> float:
@@ -42,7 +42,8 @@ def validate_trust_filter(trust_filter: Any) -> str | None:
     if trust_filter not in TRUST_FILTERS:
         raise ValueError(
             f"trust_filter must be one of {TRUST_FILTERS} (None: the paper's blend; 'q': follow Teach only where "
-            f"Env's critic rates Teach's action at least as high as its own), got {trust_filter!r}."
+            f"Env's critic rates Teach's action at least as high as its own; 'soft_q': scale the trust by how "
+            f"surely it does), got {trust_filter!r}."
         )
     return trust_filter
 
@@ -53,6 +54,7 @@ def cair_blend(
     mean_teach: th.Tensor,
     kappa: float,
     trust: str = "kl",
+    trust_scale: th.Tensor | float | None = None,
 ) -> tuple[th.Tensor, th.Tensor]:
     """
     The CAIR blend of the Env and Teach policies, per action dimension ``i``::
@@ -60,7 +62,7 @@ def cair_blend(
         KL_i    = (mu_teach_i - mu_env_i)^2 / (2 sigma_env_i^2)      # trust="kl"
         KL_i    = (mu_teach_i - mu_env_i)^2 / (2 sigma_env_i)        # trust="reference"
         KL_i    = (tanh(mu_teach_i) - tanh(mu_env_i))^2 / (2 sigma_env_i^2)   # trust="squashed"
-        delta_i = min(max(tanh(KL_i), 0), kappa)
+        delta_i = min(max(tanh(KL_i), 0), kappa) * scale            # scale = trust_scale, 1 by default
         mu_i    = delta_i mu_teach_i + (1 - delta_i) mu_env_i
 
     and the acting distribution is ``Normal(mu, sigma_env)`` (squashed by ``tanh`` as in SAC).
@@ -80,6 +82,8 @@ def cair_blend(
     :param mean_teach: Teach actor's pre-squash mean, same shape
     :param kappa: the maximum trust, in [0, 1]
     :param trust: ``"kl"``, ``"reference"`` or ``"squashed"``
+    :param trust_scale: what hands control back to Env (not in the paper): a factor in [0, 1] on the trust, a
+        number or a tensor that broadcasts to (batch, action_dim) (e.g. (batch, 1) per state); ``None`` is 1
     :return: the blended mean and the per-dimension trust ``delta``
     """
     if kappa == 0.0:
@@ -96,6 +100,8 @@ def cair_blend(
     else:
         raise ValueError(f"trust must be one of {TRUST_OPTIONS}, got {trust!r}.")
     delta = th.clamp(th.tanh(divergence), min=0.0, max=kappa)
+    if trust_scale is not None:
+        delta = delta * th.clamp(th.as_tensor(trust_scale, dtype=delta.dtype, device=delta.device), 0.0, 1.0)
     return delta * mean_teach + (1.0 - delta) * mean_env, delta
 
 
@@ -113,7 +119,11 @@ class CAIRPolicy(SACPolicy):
     :param trust_filter: ``None`` (the paper's blend) or ``"q"``: a Q-filter (Nair et al. 2018) that sets the
         trust of a state to 0 wherever Env's critic rates Teach's (deterministic) action below Env's own,
         ``min_j Q_env_j(s, tanh(mu_teach)) < min_j Q_env_j(s, tanh(mu_env))``, so that CAIR follows the teacher
-        only where Env does not know better
+        only where Env does not know better; or ``"soft_q"`` (not in the paper): the trust is scaled by
+        ``min(1, 2 sigmoid((Q(s, a_teach) - Q(s, a_env)) / tau))`` with ``Q`` the lower of Env's twin critics and
+        ``tau`` their disagreement at the two actions (mean of ``|Q_1 - Q_2|``): a critic that is unsure, or flat
+        (an untrained one), leaves the paper's blend; a confident one that rates Teach's action lower hands
+        control back to Env
     """
 
     teach_actor: Actor
@@ -133,6 +143,8 @@ class CAIRPolicy(SACPolicy):
         self._trust_filter = validate_trust_filter(trust_filter)
         #: The per-dimension trust computed by the last ``predict`` (detached), or None; read by CAIR's logging.
         self.last_trust: th.Tensor | None = None
+        #: A factor in [0, 1] on every state's trust, set by the algorithm (CAIR's ``engagement_window``); 1: none.
+        self.engagement_scale = 1.0
         super().__init__(*args, **kwargs)
 
     @property
@@ -214,10 +226,26 @@ class CAIRPolicy(SACPolicy):
             return distribution, th.zeros_like(mean_env)
         std_env = distribution.distribution.stddev  # type: ignore[union-attr]
         mean_teach, _, _ = self.teach_actor.get_action_dist_params(observation)
+        scale: th.Tensor | float | None = None
         if self._trust_filter == "q":
             mean_teach = self._q_filtered(observation, mean_env, mean_teach)
-        mean, delta = cair_blend(mean_env, std_env, mean_teach, self._kappa, self._trust)
+        elif self._trust_filter == "soft_q":
+            scale = self._soft_q_scale(observation, mean_env, mean_teach)
+        if self.engagement_scale != 1.0:
+            scale = self.engagement_scale if scale is None else scale * self.engagement_scale
+        mean, delta = cair_blend(mean_env, std_env, mean_teach, self._kappa, self._trust, trust_scale=scale)
         return self.actor.action_dist.proba_distribution(mean, log_std, **kwargs), delta
+
+    def _soft_q_scale(self, observation: PyTorchObs, mean_env: th.Tensor, mean_teach: th.Tensor) -> th.Tensor:
+        """Per state, ``min(1, 2 sigmoid((Q(s, a_teach) - Q(s, a_env)) / tau))`` (see the class docstring)."""
+        with th.no_grad():
+            q_env = th.cat(self.critic(observation, th.tanh(mean_env)), dim=1)
+            q_teach = th.cat(self.critic(observation, th.tanh(mean_teach)), dim=1)
+            advantage = q_teach.min(dim=1, keepdim=True).values - q_env.min(dim=1, keepdim=True).values
+            spread = q_env.max(dim=1, keepdim=True).values - q_env.min(dim=1, keepdim=True).values
+            spread_teach = q_teach.max(dim=1, keepdim=True).values - q_teach.min(dim=1, keepdim=True).values
+            tau = (0.5 * (spread + spread_teach)).clamp_min(1e-6)
+            return th.clamp(2.0 * th.sigmoid(advantage / tau), max=1.0)
 
     def _q_filtered(self, observation: PyTorchObs, mean_env: th.Tensor, mean_teach: th.Tensor) -> th.Tensor:
         """Teach's mean where Env's critic rates Teach's action at least as high as Env's, else Env's (trust 0)."""
