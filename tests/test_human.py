@@ -304,6 +304,20 @@ def test_remote_listening_needs_the_flag_and_a_token():
     assert loopback.token and loopback.token != server.token and f"token={loopback.token}" in loopback.url
 
 
+def start_stepping(env: HumanTeacher, source: FeedbackSource) -> tuple[threading.Thread, threading.Event]:
+    """Step ``env`` (zero actions) in a thread until the returned event is set or the source closes."""
+    stop = threading.Event()
+
+    def run() -> None:
+        env.reset(seed=0)
+        while not stop.is_set() and not source.closed:
+            env.step(np.zeros(1, np.float32))
+
+    worker = threading.Thread(target=run, daemon=True)
+    worker.start()
+    return worker, stop
+
+
 def _websocket_session(server_url: str, token: str | None = None, **kwargs):
     """A websocket client of the page's server (``token``: given in the query; default: the one in ``server_url``)."""
     from websockets.sync.client import connect

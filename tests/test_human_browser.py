@@ -12,7 +12,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_cair import CAIR
 from sb3_cair.human import FeedbackSource, HumanTeacher, SessionRecorder, load_session
 from sb3_cair.human.server import TeachingServer
-from tests.test_human import TINY, Ticker, expected_credit, transition_of
+from tests.test_human import TINY, Ticker, expected_credit, start_stepping, transition_of
 
 
 class UntilSet(BaseCallback):
@@ -144,15 +144,7 @@ def test_the_page_follows_the_server_survives_reloads_and_drops_and_other_pages_
     env = HumanTeacher(Ticker(), source, recorder=recorder)
     server = TeachingServer(source, task="Ticker: press good when the number goes up.")
     url = server.start()
-    stop = threading.Event()
-
-    def run() -> None:
-        env.reset(seed=0)
-        while not stop.is_set() and not source.closed:
-            env.step(np.zeros(1, np.float32))
-
-    worker = threading.Thread(target=run, daemon=True)
-    worker.start()
+    worker, stop = start_stepping(env, source)
     attacker = _serve_attacker(server.port)
     replacement = None
     try:

@@ -12,7 +12,7 @@ import pytest
 
 from sb3_cair.human import FeedbackSource, HumanTeacher, SessionRecorder, load_session
 from sb3_cair.human.server import REJECTED_KEPT, TeachingServer
-from tests.test_human import FakeClock, Ticker, _next_frame, _websocket_session
+from tests.test_human import FakeClock, Ticker, _next_frame, _websocket_session, start_stepping
 
 
 def _get(server: TeachingServer, path: str, headers: dict[str, str] | None = None) -> http.client.HTTPResponse:
@@ -31,15 +31,7 @@ def running():
     server = TeachingServer(source, token="s3cret", task="Ticker: press good when the number goes up.", max_pages=2)
     server.start()
     env = HumanTeacher(Ticker(), source)
-    stop = threading.Event()
-
-    def train() -> None:
-        env.reset(seed=0)
-        while not stop.is_set() and not source.closed:
-            env.step(np.zeros(1, np.float32))
-
-    worker = threading.Thread(target=train, daemon=True)
-    worker.start()
+    worker, stop = start_stepping(env, source)
     yield server, source, env
     stop.set()
     source.close()
