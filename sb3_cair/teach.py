@@ -107,12 +107,12 @@ def feedback_horizon(window: tuple[float, float]) -> int:
 
 def hyperparameters(algo: str, env_id: str, conf_file: str | None, overrides: list[str]) -> dict[str, Any]:
     """The YAML entry for ``env_id`` (teacher and zoo-only keys removed), with ``overrides`` applied."""
-    from sb3_cair.zoo import _env_key, _load_yaml, resolve_conf_file
+    from sb3_cair.zoo import env_key, load_yaml, resolve_conf_file
 
     path = resolve_conf_file(algo, env_id, conf_file)
     entry: dict[str, Any] = {}
     if path is not None and path.endswith((".yml", ".yaml")):
-        entry = dict(_load_yaml(Path(path)).get(_env_key(env_id)) or {})
+        entry = dict(load_yaml(Path(path)).get(env_key(env_id)) or {})
     for override in overrides:
         key, sep, value = override.partition(":")
         if not sep or not key:

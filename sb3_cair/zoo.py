@@ -97,13 +97,15 @@ def register_cair() -> None:
     hyperparams_opt.HYPERPARAMS_CONVERTER["cair"] = convert_cair_params
 
 
-def _env_key(env_id: str) -> str:
+def env_key(env_id: str) -> str:
+    """The key of ``env_id``'s entry in a hyperparameter file (as rl-zoo3 names it)."""
     from huggingface_sb3 import EnvironmentName
 
     return EnvironmentName(env_id).gym_id
 
 
-def _load_yaml(path: Path) -> dict[str, Any]:
+def load_yaml(path: Path) -> dict[str, Any]:
+    """A hyperparameter file's entries (ValueError for a file that is not a YAML mapping)."""
     try:
         with open(path) as f:
             data = yaml.safe_load(f)
@@ -136,7 +138,7 @@ def resolve_conf_file(algo: str, env_id: str, conf_file: str | None) -> str | No
     import rl_zoo3
 
     zoo_has_algo = (Path(rl_zoo3.__file__).parent / "hyperparams" / f"{algo}.yml").exists()
-    if _env_key(env_id) in _load_yaml(shipped) or not zoo_has_algo:
+    if env_key(env_id) in load_yaml(shipped) or not zoo_has_algo:
         return str(shipped)
     return None
 
@@ -157,7 +159,7 @@ def check_env_wrappers(conf_file: str, env_id: str) -> None:
     """Check the ``env_wrapper`` entries of ``env_id`` in ``conf_file``: importable, and their kwargs accepted."""
     if not conf_file.endswith((".yml", ".yaml")) or not os.path.exists(conf_file):
         return
-    entry = _load_yaml(Path(conf_file)).get(_env_key(env_id))
+    entry = load_yaml(Path(conf_file)).get(env_key(env_id))
     if not isinstance(entry, dict) or entry.get("env_wrapper") is None:
         return
     wrappers = entry["env_wrapper"] if isinstance(entry["env_wrapper"], list) else [entry["env_wrapper"]]

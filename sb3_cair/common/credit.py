@@ -22,7 +22,8 @@ import numpy as np
 DEEP_TAMER_WINDOW = (0.2, 4.0)
 
 
-def _check_window(window: Sequence[float]) -> tuple[float, float]:
+def check_window(window: Sequence[float]) -> tuple[float, float]:
+    """A credit window (lo, hi) in seconds with 0 <= lo < hi, as floats; anything else is a ValueError."""
     try:
         lo, hi = (float(w) for w in window)
     except (TypeError, ValueError):
@@ -44,7 +45,7 @@ def window_weights(
     :param shown_at: when each frame appeared, non-decreasing, none after ``feedback_time``
     :param window: (lo, hi): the shortest and longest reaction delay credited, in seconds
     """
-    lo, hi = _check_window(window)
+    lo, hi = check_window(window)
     starts = np.asarray(shown_at, dtype=np.float64).reshape(-1)
     if starts.size and (not np.all(np.isfinite(starts)) or np.any(np.diff(starts) < 0)):
         raise ValueError("shown_at must be finite times in non-decreasing order.")
@@ -72,7 +73,7 @@ def steps_in_window(step_seconds: float, window: Sequence[float] = DEEP_TAMER_WI
     number = isinstance(step_seconds, (int, float)) and not isinstance(step_seconds, bool)
     if not (number and math.isfinite(step_seconds) and step_seconds > 0):
         raise ValueError(f"step_seconds must be a positive number of seconds, got {step_seconds!r}.")
-    lo, hi = _check_window(window)
+    lo, hi = check_window(window)
     n = math.ceil(hi / step_seconds - 1e-9) + 1
     offsets = np.arange(n)
     # Offset d was shown from (d + 1) steps before the signal until d steps before it.

@@ -23,7 +23,7 @@ from typing import Any, SupportsFloat
 import gymnasium as gym
 import numpy as np
 
-from sb3_cair.common.credit import _check_window, window_weights
+from sb3_cair.common.credit import check_window, window_weights
 from sb3_cair.common.feedback import FEEDBACK_KEY, steps_ago_key, weights_key
 from sb3_cair.human.source import FeedbackSource, Press
 
@@ -79,7 +79,7 @@ class HumanTeacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
         gym.utils.RecordConstructorArgs.__init__(self, window=tuple(window), key=key, _disable_deepcopy=True)
         gym.Wrapper.__init__(self, env)
         self.source, self.key, self.recorder = source, key, recorder
-        self.window = _check_window(window)
+        self.window = check_window(window)
         self.status_fn, self.encode, self.sleep = status, encode, sleep
         self.transitions = 0  # transitions so far (the index of the latest one; the first is 1)
         self.episode = 0
