@@ -28,7 +28,7 @@ from sb3_cair.cair.policies import (
     validate_trust_filter,
 )
 from sb3_cair.common.buffers import DictFeedbackReplayBuffer, FeedbackReplayBuffer
-from sb3_cair.common.collect import FeedbackCollector
+from sb3_cair.common.collect import FeedbackCollector, buffer_class_for, merge_policy_options, resolve_policy
 from sb3_cair.common.feedback import FEEDBACK_KEY
 
 SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
@@ -221,23 +221,13 @@ class CAIR(FeedbackCollector, SAC):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ):
-        policy_class = self.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy
-        if isinstance(policy_class, str) or not (isinstance(policy_class, type) and issubclass(policy_class, CAIRPolicy)):
-            raise ValueError(
-                f"CAIR needs a CAIRPolicy (or one of {sorted(self.policy_aliases)}), got {policy!r}. "
-                "If you are loading a saved model, the file was saved by another algorithm: "
-                "load it with that algorithm's class (e.g. SAC.load)."
-            )
+        policy_class = resolve_policy("CAIR", policy, self.policy_aliases, CAIRPolicy, "SAC")
         action_space = getattr(env, "action_space", None)
         if action_space is not None and not isinstance(action_space, spaces.Box):
             raise ValueError(f"CAIR needs a continuous (Box) action space, got {action_space}.")
-        policy_kwargs = dict(policy_kwargs or {})
-        for name, value in dict(kappa=kappa, trust=trust, trust_filter=trust_filter).items():
-            if name in policy_kwargs and policy_kwargs[name] != value:
-                raise ValueError(
-                    f"{name}={value!r} and policy_kwargs[{name!r}]={policy_kwargs[name]!r} disagree: give {name} once, "
-                    f"as CAIR's own argument (CAIR(..., {name}={policy_kwargs[name]!r}))."
-                )
+        blend = dict(kappa=kappa, trust=trust, trust_filter=trust_filter)
+        policy_kwargs = merge_policy_options("CAIR", policy_kwargs, blend)
+        for name, value in blend.items():
             policy_kwargs[name] = _BLEND_SETTINGS[name][1](value)
         try:
             teach_bc_coef = float(teach_bc_coef)
@@ -346,9 +336,7 @@ class CAIR(FeedbackCollector, SAC):
                 ) from None
             self.teach_ent_coef_tensor = th.tensor(value, device=self.device)
         if self.teach_buffer is None:
-            buffer_class = (
-                DictFeedbackReplayBuffer if isinstance(self.observation_space, spaces.Dict) else FeedbackReplayBuffer
-            )
+            buffer_class = buffer_class_for(self.observation_space, FeedbackReplayBuffer, DictFeedbackReplayBuffer)
             self.teach_buffer = buffer_class(
                 self.teach_buffer_size,
                 self.observation_space,

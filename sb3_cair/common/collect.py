@@ -105,6 +105,42 @@ def check_feedback_settings(feedback_key: Any, feedback_horizon: Any) -> None:
         raise ValueError(f"feedback_key must be a non-empty string, got {feedback_key!r}.")
 
 
+def resolve_policy(algo: str, policy: Any, aliases: dict[str, type], base: type, other_algorithm: str) -> type:
+    """
+    The policy class ``policy`` names (a class, or one of ``aliases``), which must subclass ``base``; else a
+    ValueError that says what to give (and, for a saved model, which class to load it with).
+    """
+    policy_class = aliases.get(policy, policy) if isinstance(policy, str) else policy
+    if isinstance(policy_class, str) or not (isinstance(policy_class, type) and issubclass(policy_class, base)):
+        raise ValueError(
+            f"{algo} needs a {base.__name__} (or one of {sorted(aliases)}), got {policy!r}. "
+            "If you are loading a saved model, the file was saved by another algorithm: "
+            f"load it with that algorithm's class (e.g. {other_algorithm}.load)."
+        )
+    return policy_class
+
+
+def merge_policy_options(algo: str, policy_kwargs: dict[str, Any] | None, options: dict[str, Any]) -> dict[str, Any]:
+    """``policy_kwargs`` with the algorithm's own policy ``options`` added; a value given both ways, differently,
+    is a ValueError (give it once, as the algorithm's argument)."""
+    merged = dict(policy_kwargs or {})
+    for key, value in options.items():
+        if key in merged and merged[key] != value:
+            raise ValueError(
+                f"{key}={value!r} and policy_kwargs[{key!r}]={merged[key]!r} disagree: give {key} once, "
+                f"as {algo}'s own argument ({algo}(..., {key}={merged[key]!r}))."
+            )
+    merged.update(options)
+    return merged
+
+
+def buffer_class_for(observation_space: Any, flat: type, for_dict: type) -> type:
+    """The feedback buffer class for ``observation_space``: ``for_dict`` for a ``Dict`` space, else ``flat``."""
+    from gymnasium import spaces
+
+    return for_dict if isinstance(observation_space, spaces.Dict) else flat
+
+
 class FeedbackCollector(abc.ABC):
     """
     Mixin for an SB3 off-policy algorithm that learns from teacher feedback read from each step's ``info``

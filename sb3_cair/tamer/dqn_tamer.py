@@ -16,7 +16,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.dqn import DQN
 
-from sb3_cair.common.collect import FeedbackCollector
+from sb3_cair.common.collect import FeedbackCollector, buffer_class_for, merge_policy_options, resolve_policy
 from sb3_cair.common.feedback import FEEDBACK_KEY
 from sb3_cair.tamer.buffers import DictWeightedFeedbackBuffer, WeightedFeedbackBuffer
 from sb3_cair.tamer.policies import CnnPolicy, MlpPolicy, MultiInputPolicy, TAMERPolicy, validate_alpha
@@ -137,30 +137,17 @@ class DQNTAMER(FeedbackCollector, DQN):
         _init_setup_model: bool = True,
     ) -> None:
         name = type(self).__name__
-        policy_class = self.policy_aliases.get(policy, policy) if isinstance(policy, str) else policy
-        if isinstance(policy_class, str) or not (isinstance(policy_class, type) and issubclass(policy_class, TAMERPolicy)):
-            raise ValueError(
-                f"{name} needs a TAMERPolicy (or one of {sorted(self.policy_aliases)}), got {policy!r}. "
-                "If you are loading a saved model, the file was saved by another algorithm: "
-                "load it with that algorithm's class (e.g. DQN.load)."
-            )
+        policy_class = resolve_policy(name, policy, self.policy_aliases, TAMERPolicy, "DQN")
         action_space = getattr(env, "action_space", None)
         if action_space is not None and not isinstance(action_space, spaces.Discrete):
             raise ValueError(
                 f"{name} needs a discrete (Discrete) action space, got {action_space}: for continuous actions use CAIR, "
                 "or discretize the task (RobotPushMultiDiscrete-v0 is Robot Push Multi with discrete actions)."
             )
-        policy_kwargs = dict(policy_kwargs or {})
         policy_options = dict(alpha_q=alpha_q, alpha_h=alpha_h, h_learning_rate=h_learning_rate,
                               h_standardize_inputs=h_standardize_inputs, h_scale=h_scale)  # fmt: skip
-        for key, value in policy_options.items():
-            if key in policy_kwargs and policy_kwargs[key] != value:
-                raise ValueError(
-                    f"{key}={value!r} and policy_kwargs[{key!r}]={policy_kwargs[key]!r} disagree: give {key} once, "
-                    f"as {name}'s own argument ({name}(..., {key}={policy_kwargs[key]!r}))."
-                )
         # TAMERPolicy checks them (a finite weight >= 0, not both 0; a positive learning rate ...) when it is built.
-        policy_kwargs.update(policy_options)
+        policy_kwargs = merge_policy_options(name, policy_kwargs, policy_options)
         if not isinstance(h_from_start, bool):
             raise ValueError(f"h_from_start must be True or False, got {h_from_start!r}.")
         self.h_from_start = h_from_start
@@ -214,9 +201,7 @@ class DQNTAMER(FeedbackCollector, DQN):
     def _setup_model(self) -> None:
         super()._setup_model()
         if self.h_buffer is None:
-            buffer_class = (
-                DictWeightedFeedbackBuffer if isinstance(self.observation_space, spaces.Dict) else WeightedFeedbackBuffer
-            )
+            buffer_class = buffer_class_for(self.observation_space, WeightedFeedbackBuffer, DictWeightedFeedbackBuffer)
             self.h_buffer = buffer_class(
                 self.h_buffer_size, self.observation_space, self.action_space, device=self.device, n_envs=1
             )
