@@ -61,8 +61,16 @@ def test_the_robot_waits_for_one_update_not_for_a_batch_of_them():
     """64 updates every 64 steps (BipedalWalker's entry): inline, a step waits for all 64; here for none."""
     intervals = {}
     for concurrent in (False, True):
-        model = SAC("MlpPolicy", "Pendulum-v1", learning_starts=64, batch_size=16, train_freq=64, gradient_steps=64,
-                    policy_kwargs=dict(TINY), seed=0)  # fmt: skip  (SB3 writes use_sde into the dict it is given)
+        model = SAC(
+            "MlpPolicy",
+            "Pendulum-v1",
+            learning_starts=64,
+            batch_size=16,
+            train_freq=64,
+            gradient_steps=64,
+            policy_kwargs=dict(TINY),
+            seed=0,
+        )  # fmt: skip  (SB3 writes use_sde into the dict it is given)
         train = model.train
 
         def slow_train(gradient_steps: int, batch_size: int = 64, train=train) -> None:
