@@ -32,7 +32,7 @@ def measure(env_id: str, pace: float, steps: int, learning_starts: int, learner:
 
     from sb3_cair import CAIR
     from sb3_cair.human import FeedbackSource, HumanTeacher
-    from sb3_cair.human.concurrent import ConcurrentLearner
+    from sb3_cair.human.concurrent import ConcurrentLearner, default_updates_per_step
     from sb3_cair.human.server import TeachingServer
     from sb3_cair.teach import hyperparameters, make_env
 
@@ -81,9 +81,8 @@ def measure(env_id: str, pace: float, steps: int, learning_starts: int, learner:
         "step_interval_ms_max": float(learning.max() * 1000),
         "frame_gaps_over_250ms": int((learning > 0.25).sum()),
         "updates": int(model._n_updates),
-        "updates_per_step": stats["updates_per_step"]
-        if stats
-        else params.get("gradient_steps", 1) / model.train_freq.frequency,
+        # inline, SB3's loop makes exactly the entry's updates per step
+        "updates_per_step": stats["updates_per_step"] if stats else default_updates_per_step(model),
         "updates_per_step_asked": stats["updates_per_step_asked"] if stats else None,
         "seconds_per_update": stats["seconds_per_update"] if stats else None,
         "session_pace_reported": env.session_pace,

@@ -130,17 +130,20 @@ class FeedbackSource:
             press = Press(self.clock(), value, "toggle", client)
             if self._teaching:
                 if value != self._held:
-                    self._controls_version += 1
-                    self._changed.notify_all()
+                    self._controls_changed()
                 self._held = value
                 self._log.append(press)
         return press
 
-    def _control(self, kind: str, value: Any = None, client: str = "") -> None:
-        """Log a control change and wake the pages' senders (the caller holds the lock)."""
-        self._events.append(Control(self.clock(), kind, value, client))
+    def _controls_changed(self) -> None:
+        """Count a change of what the pages show as the controls, and wake their senders (the caller holds the lock)."""
         self._controls_version += 1
         self._changed.notify_all()
+
+    def _control(self, kind: str, value: Any = None, client: str = "") -> None:
+        """Log a control change for the session record, and tell the pages (the caller holds the lock)."""
+        self._events.append(Control(self.clock(), kind, value, client))
+        self._controls_changed()
 
     def set_mode(self, mode: str, client: str = "") -> None:
         """``"press"`` (one signal per key press) or ``"toggle"`` (the last value is held); switching clears the held value."""
@@ -187,8 +190,7 @@ class FeedbackSource:
         """The session ends: nothing blocks on the source any more."""
         with self._lock:
             self._closed = True
-            self._controls_version += 1
-            self._changed.notify_all()
+            self._controls_changed()
         self.resume("server: session ended")
 
     # ------------------------------------------------------------------ the learner's side
