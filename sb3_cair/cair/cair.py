@@ -300,7 +300,9 @@ class CAIR(FeedbackCollector, SAC):
         self._teach_update_credit = 0.0
         self.engagement_window = None if engagement_window is None else int(engagement_window)
         self._engagement_recent: deque[bool] = deque(maxlen=self.engagement_window or 1)
-        self._engagement_counts = [0, 0]  # steps since the teacher first spoke, and those that carried feedback
+        self._engagement_recent_spoken = 0  # how many of _engagement_recent carried feedback
+        self._engagement_steps = 0  # steps since the teacher first spoke
+        self._engagement_spoken = 0  # ... and those that carried feedback
         self.teach_buffer = None  # type: ignore[assignment]
         self.teach_log_ent_coef: th.Tensor | None = None
         self.teach_ent_coef_optimizer: th.optim.Adam | None = None
@@ -415,17 +417,19 @@ class CAIR(FeedbackCollector, SAC):
 
     def _follow_engagement(self, infos: list[dict[str, Any]]) -> None:
         """Update the trust's engagement factor from this step's feedback (see ``engagement_window``)."""
+        recent = self._engagement_recent
         for info in infos:  # (the mixin has validated every value)
             spoke = info.get(self.feedback_key, 0) != 0
-            if spoke or self._engagement_counts[0] > 0:
-                self._engagement_counts[0] += 1
-                self._engagement_counts[1] += int(spoke)
-                self._engagement_recent.append(spoke)
-        steps, spoken = self._engagement_counts
-        if steps > 0:
-            overall = spoken / steps
-            recent = sum(self._engagement_recent) / len(self._engagement_recent)
-            self.policy.engagement_scale = min(1.0, recent / overall)
+            if spoke or self._engagement_steps > 0:
+                self._engagement_steps += 1
+                self._engagement_spoken += int(spoke)
+                if len(recent) == recent.maxlen:  # the oldest step leaves the window
+                    self._engagement_recent_spoken -= int(recent[0])
+                recent.append(spoke)
+                self._engagement_recent_spoken += int(spoke)
+        if self._engagement_steps > 0:
+            overall = self._engagement_spoken / self._engagement_steps
+            self.policy.engagement_scale = min(1.0, self._engagement_recent_spoken / len(recent) / overall)
 
     def dump_logs(self) -> None:
         self._record_feedback_stats(self.logger)
