@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 import os
 import platform
-import subprocess
 import time
-from pathlib import Path
 from typing import Any
+
+from runner.version import code_version
+
+__all__ = ["code_version", "cpu_name", "machine", "write_result"]
 
 
 def cpu_name() -> str:
@@ -17,21 +19,6 @@ def cpu_name() -> str:
             return next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
     except (OSError, StopIteration):
         return platform.processor() or platform.machine()
-
-
-def code_version() -> str:
-    """The project's git commit (short), with ``+changes`` when ``sb3_cair/`` differs from it; ``?`` outside git."""
-    root = Path(__file__).resolve().parents[1]
-
-    def git(*args: str) -> str:
-        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=False).stdout.strip()
-
-    try:
-        commit = git("rev-parse", "--short", "HEAD")
-        changed = git("status", "--porcelain", "--", "sb3_cair")
-    except OSError:
-        return "?"
-    return (commit or "?") + ("+changes" if changed else "")
 
 
 def machine() -> dict[str, Any]:

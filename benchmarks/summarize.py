@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 from _common import code_version, cpu_name
-from run import _run_folders, monitor_timeline
+from runner.cell import monitor_timeline, run_folders
 
 warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)  # rliable -> arch
 
@@ -77,7 +77,7 @@ def load_runs(results: Path) -> list[Run]:
         if record.get("status") != "done":
             continue
         cell = marker.parent
-        evaluations = _run_folders(cell)[-1] / "evaluations.npz"  # a resumed cell's last sitting has them all
+        evaluations = run_folders(cell)[-1] / "evaluations.npz"  # a resumed cell's last sitting has them all
         data = np.load(evaluations)
         task = record["row"]["task"]
         key = METRIC[task][1]

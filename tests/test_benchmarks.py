@@ -4,6 +4,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -184,13 +185,15 @@ def test_profiles_name_known_rows_and_noise_reuses_the_quick_folder(tmp_path):
     for profile in ("smoke", "quick", "confirm", "long", "paper"):
         run(["benchmarks/run.py", profile, "--results", str(tmp_path), "--dry-run"])  # every row is known
     runner = _runner()
-    cells = runner.make_cells("noise", tmp_path, None, None)
+    cells = runner.cell.make_cells("noise", tmp_path, None, None)
     assert {c.folder.parts[len(tmp_path.parts)] for c in cells} == {"quick"}
 
 
 def _runner():
+    """The runner's package (``benchmarks/runner``), its rooms imported."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    import run as runner
+    import runner
+    from runner import cell, cli, local, profiles  # noqa: F401
 
     return runner
 
@@ -204,11 +207,11 @@ def _finished(cell, seconds):
 
 def test_durations_are_read_as_people_write_them():
     runner = _runner()
-    assert runner.parse_duration("5400") == 5400 and runner.parse_duration("90m") == 5400
-    assert runner.parse_duration("2h30m") == 9000 and runner.parse_duration("1.5h") == 5400
+    assert runner.cli.parse_duration("5400") == 5400 and runner.cli.parse_duration("90m") == 5400
+    assert runner.cli.parse_duration("2h30m") == 9000 and runner.cli.parse_duration("1.5h") == 5400
     for bad in ("", "soon", "2d", "m", "-1h"):
         with pytest.raises(ValueError, match="a duration like"):
-            runner.parse_duration(bad)
+            runner.cli.parse_duration(bad)
     for bad in ("soon", "0"):
         result = subprocess.run([sys.executable, "benchmarks/run.py", "smoke", "--time-limit", bad], cwd=ROOT,
                                 capture_output=True, text=True, check=False)  # fmt: skip
@@ -217,21 +220,21 @@ def test_durations_are_read_as_people_write_them():
 
 def test_estimates_come_from_the_slowest_finished_cell_of_the_row_in_this_profile_first(tmp_path):
     runner = _runner()
-    long_cells = runner.make_cells("long", tmp_path, ["rpm/sac", "rpm/td3", "bw/sac"], [0, 1, 2])
-    quick_cells = runner.make_cells("quick", tmp_path, ["rpm/sac", "rpm/td3"], [0])
+    long_cells = runner.cell.make_cells("long", tmp_path, ["rpm/sac", "rpm/td3", "bw/sac"], [0, 1, 2])
+    quick_cells = runner.cell.make_cells("quick", tmp_path, ["rpm/sac", "rpm/td3"], [0])
     by_label = {c.label: c for c in long_cells}
-    assert all(runner.estimate_seconds(c, tmp_path) is None for c in long_cells)  # nothing finished yet
+    assert all(runner.cell.estimate_seconds(c, tmp_path) is None for c in long_cells)  # nothing finished yet
     _finished(quick_cells[1], 600.0)  # rpm/td3, quick (20,000 steps): 0.03 s a step
-    assert runner.estimate_seconds(by_label["rpm/td3/seed_1"], tmp_path) == pytest.approx(0.03 * 100_000)
+    assert runner.cell.estimate_seconds(by_label["rpm/td3/seed_1"], tmp_path) == pytest.approx(0.03 * 100_000)
     _finished(by_label["rpm/td3/seed_0"], 2000.0)  # the same profile's cells win over another profile's
     _finished(by_label["rpm/sac/seed_0"], 2400.0)
     _finished(by_label["rpm/sac/seed_2"], 3000.0)
-    assert runner.estimate_seconds(by_label["rpm/td3/seed_1"], tmp_path) == pytest.approx(2000.0)
-    assert runner.estimate_seconds(by_label["rpm/sac/seed_1"], tmp_path) == pytest.approx(3000.0)  # the slowest
-    assert runner.estimate_seconds(by_label["bw/sac/seed_0"], tmp_path) is None  # another task's row of that name
+    assert runner.cell.estimate_seconds(by_label["rpm/td3/seed_1"], tmp_path) == pytest.approx(2000.0)
+    assert runner.cell.estimate_seconds(by_label["rpm/sac/seed_1"], tmp_path) == pytest.approx(3000.0)  # the slowest
+    assert runner.cell.estimate_seconds(by_label["bw/sac/seed_0"], tmp_path) is None  # another task's row of that name
     (by_label["bw/sac/seed_1"].folder).mkdir(parents=True)
     (by_label["bw/sac/seed_1"].folder / "cell.json").write_text('{"status": "done"}')  # no budget recorded
-    assert runner.estimate_seconds(by_label["bw/sac/seed_0"], tmp_path) is None
+    assert runner.cell.estimate_seconds(by_label["bw/sac/seed_0"], tmp_path) is None
 
 
 class _InstantBackend:
@@ -263,17 +266,17 @@ class _InstantBackend:
 
 def test_a_time_limit_starts_only_the_cells_that_fit_and_lists_the_others(tmp_path, capsys):
     runner = _runner()
-    cells = runner.make_cells("long", tmp_path, ["rpm/cair-push", "rpm/sac", "bw/td3"], [1])
+    cells = runner.cell.make_cells("long", tmp_path, ["rpm/cair-push", "rpm/sac", "bw/td3"], [1])
     estimates = {"rpm/cair-push/seed_1": 4800.0, "rpm/sac/seed_1": 2400.0, "bw/td3/seed_1": None}
     backend = _InstantBackend()
-    deadline = runner.time.time() + 3600  # an hour: SAC fits, CAIR does not; TD3 has nothing to go by
-    failed = runner.run_profile(backend, cells, cells, 1e9, deadline, lambda c: estimates[c.label])
+    deadline = time.time() + 3600  # an hour: SAC fits, CAIR does not; TD3 has nothing to go by
+    failed = runner.cli.run_profile(backend, cells, cells, 1e9, deadline, lambda c: estimates[c.label])
     out = capsys.readouterr().out
     assert failed == [] and backend.submitted == ["rpm/sac/seed_1", "bw/td3/seed_1"]
     assert "later  rpm/cair-push/seed_1: about 1h20m" in out and "start  rpm/sac/seed_1 (about 40m00s)" in out
     assert "left for a later sitting (would not finish in time): ['rpm/cair-push/seed_1']" in out
     backend = _InstantBackend()
-    runner.run_profile(backend, cells, cells, 1e9)  # no limit: every cell, in order
+    runner.cli.run_profile(backend, cells, cells, 1e9)  # no limit: every cell, in order
     assert backend.submitted == [c.label for c in cells]
 
 
@@ -291,11 +294,11 @@ class _SlowFinishingBackend(_InstantBackend):
 
 def test_a_time_limit_judges_each_cell_by_the_cells_finished_so_far_in_the_same_sitting(tmp_path, capsys):
     runner = _runner()
-    cells = runner.make_cells("long", tmp_path, ["rpm/sac"], [0, 1, 2])
+    cells = runner.cell.make_cells("long", tmp_path, ["rpm/sac"], [0, 1, 2])
     _finished(cells[0], 1800.0)  # seed 0 from an earlier sitting: half an hour
     backend = _SlowFinishingBackend()
-    deadline = runner.time.time() + 3600  # seed 1 fits by seed 0; seed 1 then takes two hours, so seed 2 does not
-    runner.run_profile(backend, cells, cells[1:], 1e9, deadline, lambda c: runner.estimate_seconds(c, tmp_path))
+    deadline = time.time() + 3600  # seed 1 fits by seed 0; seed 1 then takes two hours, so seed 2 does not
+    runner.cli.run_profile(backend, cells, cells[1:], 1e9, deadline, lambda c: runner.cell.estimate_seconds(c, tmp_path))
     out = capsys.readouterr().out
     assert backend.submitted == ["rpm/sac/seed_1"] and "start  rpm/sac/seed_1 (about 30m00s)" in out
     assert "later  rpm/sac/seed_2: about 2h00m" in out
@@ -328,23 +331,24 @@ def test_a_killed_cell_resumes_and_makes_the_evaluations_of_one_that_ran_through
     import torch as th
 
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    import run as runner
     import summarize
+    from runner import cell as runner_cell
+    from runner import local, profiles
 
     from sb3_cair import CAIR
 
     def row(name):  # the same settings under two names, for the report to tell them apart
-        return runner.Row("rpmb", name, "cair", "RobotPushMultiReach-v0", "cair")
+        return profiles.Row("rpmb", name, "cair", "RobotPushMultiReach-v0", "cair")
 
-    budget = runner.Budget(800, 200, 2, checkpoint_every=200)
+    budget = profiles.Budget(800, 200, 2, checkpoint_every=200)
     params = ["learning_starts:100", "batch_size:64", "policy_kwargs:dict(net_arch=[64, 64])"]
-    straight = runner.Cell(row("straight"), 4, budget, params, tmp_path / "p" / "rpmb" / "straight" / "seed_4")
-    process = runner.start(straight)
+    straight = runner_cell.Cell(row("straight"), 4, budget, params, tmp_path / "p" / "rpmb" / "straight" / "seed_4")
+    process = local.start(straight)
     process.wait()
-    assert runner.finish(straight, process), (straight.folder / "train.log").read_text()[-3000:]
+    assert local.finish(straight, process), (straight.folder / "train.log").read_text()[-3000:]
 
-    killed = runner.Cell(row("killed"), 4, budget, params, tmp_path / "p" / "rpmb" / "killed" / "seed_4")
-    process = runner.start(killed)
+    killed = runner_cell.Cell(row("killed"), 4, budget, params, tmp_path / "p" / "rpmb" / "killed" / "seed_4")
+    process = local.start(killed)
     deadline = time.time() + 300
     while (point := killed.resume_point()) is None or point[1] < 400:
         assert process.poll() is None and time.time() < deadline, (killed.folder / "train.log").read_text()[-3000:]
@@ -352,17 +356,17 @@ def test_a_killed_cell_resumes_and_makes_the_evaluations_of_one_that_ran_through
     process.send_signal(signal.SIGKILL)
     process.wait()
     assert not killed.is_done() and killed.resume_point() is not None
-    steps_before = runner.steps_done(killed.folder)
-    process = runner.start(killed)  # as the runner's next sitting does
+    steps_before = runner_cell.steps_done(killed.folder)
+    process = local.start(killed)  # as the runner's next sitting does
     assert json.loads((killed.folder / "cell.json").read_text())["resumed_from_steps"] >= 400
     process.wait()
-    assert runner.finish(killed, process), (killed.folder / "train.log").read_text()[-3000:]
-    assert steps_before >= 400 and runner.steps_done(killed.folder) == 800
+    assert local.finish(killed, process), (killed.folder / "train.log").read_text()[-3000:]
+    assert steps_before >= 400 and runner_cell.steps_done(killed.folder) == 800
 
     def last_run(cell):
-        return runner._run_folders(cell.folder)[-1]
+        return runner_cell.run_folders(cell.folder)[-1]
 
-    assert len(runner._run_folders(killed.folder)) == 2 and len(runner._run_folders(straight.folder)) == 1
+    assert len(runner_cell.run_folders(killed.folder)) == 2 and len(runner_cell.run_folders(straight.folder)) == 1
     with np.load(last_run(straight) / "evaluations.npz") as a, np.load(last_run(killed) / "evaluations.npz") as b:
         assert sorted(a) == sorted(b) and list(a["timesteps"]) == [200, 400, 600, 800]
         for key in a:

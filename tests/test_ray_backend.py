@@ -174,8 +174,10 @@ class Board:
 
 
 def _runner():
+    """The runner's package (``benchmarks/runner``), its rooms imported."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    import run as runner
+    import runner
+    from runner import ray_backend  # noqa: F401
 
     return runner
 
@@ -191,7 +193,7 @@ def test_the_ray_task_runs_the_command_in_a_cell_folder_and_sends_back_its_files
     (folder / "leftover.txt").write_text("from a lost attempt")
     script = "import os, sys, time; os.makedirs('logs/x/y'); open('logs/x/y/out.txt', 'w').write(sys.executable)"
     board = Board()
-    outcome, files = runner.ray_cell(["-c", script], "rpm/sac/seed_0", str(folder), shared, board)
+    outcome, files = runner.ray_backend.ray_cell(["-c", script], "rpm/sac/seed_0", str(folder), shared, board)
     assert outcome["returncode"] == 0 and outcome["python"].count(".") == 2 and outcome["code"] not in ("", "?")
     assert board.calls[0] == ("rpm/sac/seed_0",)
     if shared:
@@ -201,7 +203,7 @@ def test_the_ray_task_runs_the_command_in_a_cell_folder_and_sends_back_its_files
         assert (folder / "leftover.txt").exists()  # the head's folder is the driver's to clear
         here = tmp_path / "unpacked"
         here.mkdir()
-        runner.RayBackend._unpack(files, here)
+        runner.ray_backend.RayBackend._unpack(files, here)
     assert (here / "logs" / "x" / "y" / "out.txt").read_text() == sys.executable
     assert (here / "train.log").exists()
     assert json.loads((folder / "cell.json").read_text()) == {"status": "running"}
@@ -210,12 +212,13 @@ def test_the_ray_task_runs_the_command_in_a_cell_folder_and_sends_back_its_files
 def test_a_shared_folder_missing_on_the_worker_says_what_to_do(tmp_path):
     runner = _runner()
     with pytest.raises(FileNotFoundError, match="must be at the same path on every node"):
-        runner.ray_cell(["-c", "pass"], "a/b/seed_0", str(tmp_path / "nowhere"), True, Board())
+        runner.ray_backend.ray_cell(["-c", "pass"], "a/b/seed_0", str(tmp_path / "nowhere"), True, Board())
 
 
 def test_a_failing_command_is_a_failed_outcome_not_an_exception(tmp_path):
     runner = _runner()
-    outcome, files = runner.ray_cell(["-c", "raise SystemExit(3)"], "a/b/seed_0", str(tmp_path / "f"), False, Board())
+    args = ["-c", "raise SystemExit(3)"]
+    outcome, files = runner.ray_backend.ray_cell(args, "a/b/seed_0", str(tmp_path / "f"), False, Board())
     assert outcome["returncode"] == 3 and files is not None
 
 

@@ -209,12 +209,15 @@ def test_oracle_from_model_and_path(tmp_path):
     model.save(tmp_path / "oracle")
     obs = np.array([1.0, 0.0, 0.0], dtype=np.float32)
     expected = model.predict(obs, deterministic=True)[0]
-    for policy, algo in [(model, None), (str(tmp_path / "oracle.zip"), "sac"), (str(tmp_path / "oracle"), None)]:
+    paths = [(str(tmp_path / "oracle.zip"), "sac"), (str(tmp_path / "oracle"), None), (str(tmp_path / "oracle"), SAC)]
+    for policy, algo in [(model, None), *paths]:
         env = OracleTeacher(gym.make("Pendulum-v1"), policy, algo=algo)
         np.testing.assert_allclose(env.oracle_action(obs), expected, rtol=1e-6)
         assert env.feedback(obs, expected, 0, None, False, {}) == 1
     with pytest.raises(ValueError, match="no saved model"):
         OracleTeacher(gym.make("Pendulum-v1"), str(tmp_path / "missing.zip"))
+    with pytest.raises(ValueError, match=r"unknown algo 'ppo'.*or the algorithm's class"):
+        OracleTeacher(gym.make("Pendulum-v1"), str(tmp_path / "oracle.zip"), algo="ppo")
 
 
 def test_oracle_action_space_must_match():

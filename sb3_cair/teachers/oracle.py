@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from typing import Any, SupportsFloat
+from typing import TYPE_CHECKING, Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
@@ -14,31 +14,40 @@ import numpy as np
 from sb3_cair.common.feedback import FEEDBACK_KEY
 from sb3_cair.teachers.base import Teacher
 
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
 PolicyLike = Any  # an SB3 model (has .predict), a path to a saved one, or a callable obs -> action
 
 
-def _load_policy(path: str, algo: str | None) -> Any:
+#: The algorithms a saved oracle may come from, by ``algo`` name, as "module:Class" (imported only when asked, so that
+#: the teachers depend on no learner's code)
+_ALGORITHMS = {
+    "cair": "sb3_cair.cair:CAIR",
+    "sac": "stable_baselines3:SAC",
+    "td3": "stable_baselines3:TD3",
+    "ddpg": "stable_baselines3:DDPG",
+}
+
+
+def _load_policy(path: str, algo: str | type[BaseAlgorithm] | None) -> Any:
+    from sb3_cair.common.checkpoints import algorithm_class
+
     if not os.path.exists(path) and not os.path.exists(path + ".zip"):
         raise ValueError(f"OracleTeacher: no saved model at {path!r}.")
-    import stable_baselines3
-
-    from sb3_cair import CAIR
-
-    classes: dict[str, Any] = {
-        "cair": CAIR,
-        "sac": stable_baselines3.SAC,
-        "td3": stable_baselines3.TD3,
-        "ddpg": stable_baselines3.DDPG,
-    }
-    if algo is not None and algo.lower() not in classes:
-        raise ValueError(f"OracleTeacher: unknown algo {algo!r}; one of {sorted(classes)}.")
+    if isinstance(algo, type):
+        return algo.load(path, device="cpu")
+    if algo is not None and algo.lower() not in _ALGORITHMS:
+        raise ValueError(
+            f"OracleTeacher: unknown algo {algo!r}; one of {sorted(_ALGORITHMS)}, or the algorithm's class itself."
+        )
     errors = []
-    for name in [algo.lower()] if algo else list(classes):
+    for name in [algo.lower()] if algo else list(_ALGORITHMS):
         try:
-            return classes[name].load(path, device="cpu")
+            return algorithm_class(_ALGORITHMS[name]).load(path, device="cpu")
         except Exception as error:
             errors.append(f"{name}: {type(error).__name__}: {error}"[:200])
-    raise ValueError(f"OracleTeacher: could not load {path!r} as any of {sorted(classes)}:\n" + "\n".join(errors))
+    raise ValueError(f"OracleTeacher: could not load {path!r} as any of {sorted(_ALGORITHMS)}:\n" + "\n".join(errors))
 
 
 def _default_policy(env: gym.Env) -> Any:
@@ -66,8 +75,8 @@ class OracleTeacher(Teacher):
         or a callable ``obs -> action``. ``None`` uses the task's scripted expert (Robot Push Multi only). A saved
         model is a zip archive that holds pickles, loaded with SB3's ``load``: load only files you trust.
     :param tolerance: largest per-dimension gap (normalized units) still approved
-    :param algo: when ``policy`` is a path: the algorithm that saved it (``"sac"``, ``"td3"``, ``"cair"``, ...);
-        ``None`` tries them in turn
+    :param algo: when ``policy`` is a path: the algorithm that saved it, by name (``"sac"``, ``"td3"``, ``"cair"``,
+        ``"ddpg"``) or as its class (any SB3 algorithm); ``None`` tries the named ones in turn
     :param key: the ``info`` key to write
     """
 
@@ -76,7 +85,7 @@ class OracleTeacher(Teacher):
         env: gym.Env,
         policy: PolicyLike = None,
         tolerance: float = 0.2,
-        algo: str | None = None,
+        algo: str | type[BaseAlgorithm] | None = None,
         key: str = FEEDBACK_KEY,
     ):
         if not isinstance(env.action_space, gym.spaces.Box):

@@ -1,0 +1,242 @@
+"""
+The benchmark matrix as data: rows (an algorithm and teacher on a task, as a zoo command), budgets (steps and the
+evaluation schedule) and profiles (which rows, seeds and budgets run together, into which results folder).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Row:
+    """One line of the matrix: an algorithm (and teacher) on a task, as a zoo command."""
+
+    task: str  # "rpm" (Robot Push Multi, reading A), "rpmb" (reading B) or "bw"
+    name: str
+    algo: str
+    env_id: str
+    conf: str | None  # a shipped hyperparameter file by name, or None for the default
+    params: tuple[str, ...] = ()  # hyperparameter overrides (zoo -params key:value), for settings of the ablation
+
+
+# The CAIR rows run the shipped settings (hyperparams/cair.yml, chosen by the learner study, RESULTS.md section 7).
+ROWS = [
+    Row("rpm", "cair-push", "cair", "RobotPushMulti-v0", "cair"),
+    Row("rpm", "cair-pg", "cair", "RobotPushMulti-v0", "cair_pg"),
+    Row("rpm", "sac", "sac", "RobotPushMulti-v0", "sac"),
+    Row("rpm", "td3", "td3", "RobotPushMulti-v0", "td3"),
+    Row("rpm", "sac-her", "sac", "RobotPushMultiGoal-v0", "sac"),
+    Row("rpm", "sac-her-6envs", "sac", "RobotPushMultiGoal-v0", "sac_her6"),
+    Row("bw", "cair-seeable", "cair", "BipedalWalker-v3", "cair"),
+    Row("bw", "sac", "sac", "BipedalWalker-v3", None),  # the zoo's tuned entry
+    Row("bw", "td3", "td3", "BipedalWalker-v3", None),  # the zoo's tuned entry
+]
+
+# Reading B of Robot Push Multi (the issue "Robot Push Multi as the paper may have run it"): the episode ends when the
+# ball reaches a goal (RobotPushMultiReach*-v0); every row of reading A, plus CAIR with the goal-push teacher, a
+# person's rule beyond the paper (hyperparams/cair_goalpush.yml). Task key "rpmb": its own reading, its own rows.
+READING_B_ROWS = [
+    Row("rpmb", "cair-push", "cair", "RobotPushMultiReach-v0", "cair"),
+    Row("rpmb", "cair-pg", "cair", "RobotPushMultiReach-v0", "cair_pg"),
+    Row("rpmb", "cair-goalpush", "cair", "RobotPushMultiReach-v0", "cair_goalpush"),
+    Row("rpmb", "sac", "sac", "RobotPushMultiReach-v0", "sac"),
+    Row("rpmb", "td3", "td3", "RobotPushMultiReach-v0", "td3"),
+    Row("rpmb", "sac-her", "sac", "RobotPushMultiReachGoal-v0", "sac"),
+    Row("rpmb", "sac-her-6envs", "sac", "RobotPushMultiReachGoal-v0", "sac_her6"),
+]
+# The goal-push teacher on reading A, beside the rows of reading A's quick and long profiles.
+GOALPUSH_A_ROW = Row("rpm", "cair-goalpush", "cair", "RobotPushMulti-v0", "cair_goalpush")
+
+# The paper's setting, as shipped before the learner study (hyperparams/cair_paper.yml; P+G without the pull).
+PAPER_ROWS = [
+    Row("rpm", "cair-push-paper", "cair", "RobotPushMulti-v0", "cair_paper"),
+    Row("rpm", "cair-pg-paper", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.0",)),
+    Row("bw", "cair-seeable-paper", "cair", "BipedalWalker-v3", "cair_paper"),
+]
+
+NORMALIZE_OBS = "normalize:dict(norm_obs=True, norm_reward=False)"
+
+# Settings of the learner study (the issue "CAIR learns faster than SAC, TD3 and HER"): the paper's setting with
+# one option changed (the ones the study chose are now the shipped rows above: cair-push and cair-pg were
+# cair-push-bc and cair-pg-bc, cair-seeable was cair-seeable-nosde). Not in the quick profile's default rows; run
+# them into its folder with --only, so that they sit beside its baselines (same seeds, steps, evaluations):
+#   python benchmarks/run.py quick --only bw/cair-seeable-qfilter bw/cair-seeable-bc
+ABLATION_ROWS = [
+    Row("bw", "cair-seeable-qfilter", "cair", "BipedalWalker-v3", "cair_paper", ("trust_filter:'q'",)),
+    Row("bw", "cair-seeable-bc", "cair", "BipedalWalker-v3", "cair_paper", ("teach_bc_coef:0.4",)),
+    Row("rpm", "cair-push-entauto", "cair", "RobotPushMulti-v0", "cair_paper", ("teach_ent_coef:'auto'",)),
+    Row("rpm", "cair-push-qfilter", "cair", "RobotPushMulti-v0", "cair_paper", ("trust_filter:'q'",)),
+    Row("rpm", "cair-pg-entauto", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.0", "teach_ent_coef:'auto'")),
+    # The diagnosis of cair-pg (then cair-pg-bc; seed 0) found Teach's actor alone better than the blend (Env's
+    # actor has learned nothing at 20k steps and pulls the blend away): the same with full trust allowed.
+    Row("rpm", "cair-pg-bc-kappa1", "cair", "RobotPushMulti-v0", "cair_pg", ("kappa:1.0",)),
+    # Observations normalized (VecNormalize, rewards left alone), as the zoo's Fetch entries do: for every row alike.
+    *[
+        Row("rpm", f"{name}-norm", algo, env_id, conf, (NORMALIZE_OBS,))
+        for name, algo, env_id, conf in [
+            ("cair-push", "cair", "RobotPushMulti-v0", "cair"),
+            ("cair-pg", "cair", "RobotPushMulti-v0", "cair_pg"),
+            ("sac", "sac", "RobotPushMulti-v0", "sac"),
+            ("td3", "td3", "RobotPushMulti-v0", "td3"),
+            ("sac-her", "sac", "RobotPushMultiGoal-v0", "sac"),
+            ("sac-her-6envs", "sac", "RobotPushMultiGoal-v0", "sac_her6"),
+        ]
+    ],
+]
+
+
+# Imperfect teachers on BipedalWalker-v3 (the issue "Nothing lost, nothing broken"): the shipped CAIR entry with
+# the seeable teacher wrapped in NoisyFeedback (a share of the signals flipped) or SparseFeedback (feedback on a
+# share of the steps). The teacher's rule itself is unchanged.
+def _seeable_with(modifier: str, **kwargs: float) -> str:
+    wrapper = ["sb3_cair.teachers.SeeableTeacher", {f"sb3_cair.teachers.{modifier}": kwargs}]
+    return f"env_wrapper:{wrapper!r}"
+
+
+NOISE_ROWS = [
+    Row("bw", f"cair-seeable-{label}{int(p * 100)}", "cair", "BipedalWalker-v3", "cair",
+        (_seeable_with(modifier, **{arg: p}),))
+    for label, modifier, arg, shares in [("flip", "NoisyFeedback", "flip_prob", (0.1, 0.2, 0.3)),
+                                        ("sparse", "SparseFeedback", "prob", (0.3, 0.1))]
+    for p in shares
+]  # fmt: skip
+
+# The paper's Figure 2a (the issue "DQN-TAMER and Deep TAMER on a discretized Robot Push Multi"): Robot Push Multi
+# with discrete actions (RobotPushMultiDiscrete-v0, 17 actions), plain DQN, DQN-TAMER with the perfect oracle at a
+# person's rate (10% of the steps), on every step ("TAMER Superhuman") and with P+G, and Deep TAMER with the oracle.
+# Same task key as the continuous rows (same budget, evaluations, seeds), so CAIR's rows sit beside them.
+TAMER_ROWS = [
+    Row("rpm", "dqn", "dqn", "RobotPushMultiDiscrete-v0", "dqn"),
+    Row("rpm", "dqn-tamer", "dqn_tamer", "RobotPushMultiDiscrete-v0", "dqn_tamer"),
+    Row("rpm", "dqn-tamer-superhuman", "dqn_tamer", "RobotPushMultiDiscrete-v0", "dqn_tamer_superhuman"),
+    Row("rpm", "dqn-tamer-pg", "dqn_tamer", "RobotPushMultiDiscrete-v0", "dqn_tamer_pg"),
+    Row("rpm", "deep-tamer", "deep_tamer", "RobotPushMultiDiscrete-v0", "deep_tamer"),
+]
+
+# The same on reading B (RobotPushMultiReachDiscrete-v0), and DQN-TAMER / Deep TAMER with the three options beyond
+# the paper (sb3_cair.tamer: H's inputs standardized, H on Q's scale, H acting from the first step; Deep TAMER has
+# no Q, so not the second).
+TAMER_OPTIONS = ("h_standardize_inputs:True", "h_scale:'q'", "h_from_start:True")
+READING_B_TAMER_ROWS = [
+    *[Row("rpmb", r.name, r.algo, "RobotPushMultiReachDiscrete-v0", r.conf) for r in TAMER_ROWS],
+    *[Row("rpmb", f"{r.name}-options", r.algo, "RobotPushMultiReachDiscrete-v0", r.conf,
+          TAMER_OPTIONS if r.algo == "dqn_tamer" else (TAMER_OPTIONS[0], TAMER_OPTIONS[2]))
+      for r in TAMER_ROWS if r.algo != "dqn"],
+]  # fmt: skip
+
+# The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
+CONFIRM_ROWS = [
+    *["bw/cair-seeable", "bw/sac", "bw/td3"],
+    *["rpm/cair-pg", "rpm/sac", "rpm/td3", "rpm/sac-her", "rpm/sac-her-6envs", "rpm/cair-push"],
+]
+
+
+@dataclass(frozen=True)
+class Budget:
+    steps: int
+    eval_freq: int
+    eval_episodes: int
+    checkpoint_every: int | None = None  # env steps between restart points (a multiple of eval_freq); None: none
+
+    def __post_init__(self) -> None:
+        if self.checkpoint_every is not None and self.checkpoint_every % self.eval_freq:
+            raise ValueError(f"checkpoint_every ({self.checkpoint_every}) must be a multiple of eval_freq ({self.eval_freq})")
+
+
+PROFILES: dict[str, dict] = {
+    # Seconds: two rows, one seed, a few hundred steps (no learning to speak of; it checks the pipeline).
+    "smoke": {
+        "seeds": [0],
+        "rows": ["rpm/cair-push", "rpm/sac"],
+        "budgets": {"rpm": Budget(400, 200, 2), "bw": Budget(400, 200, 1)},
+        "params": ["learning_starts:100", "batch_size:64"],
+    },
+    # The whole matrix (the shipped CAIR rows, the paper's setting, the baselines) at 3 seeds: about three hours on
+    # a 2-core machine.
+    "quick": {
+        "seeds": [0, 1, 2],
+        "rows": [f"{r.task}/{r.name}" for r in ROWS + PAPER_ROWS],
+        "budgets": {"rpm": Budget(20_000, 2_000, 10), "bw": Budget(30_000, 3_000, 5)},
+        "params": [],
+    },
+    # The learner study's confirmation: the chosen CAIR settings against the baselines on seeds 3-5, which chose
+    # nothing (the ablation used seeds 0-2). Quick budget; all rows timed in the same session, two cells at a
+    # time, so that per-wall-clock comparisons hold. The CAIR rows are the ablation rows the study chose.
+    "confirm": {
+        "seeds": [3, 4, 5],
+        "rows": CONFIRM_ROWS,
+        "budgets": {"rpm": Budget(20_000, 2_000, 10), "bw": Budget(30_000, 3_000, 5)},
+        "params": [],
+    },
+    # CAIR with imperfect teachers against SAC (NOISE_ROWS), in the quick profile's folder: its cair-seeable
+    # (no noise) and sac cells of the same seeds are reused, not rerun.
+    "noise": {
+        "seeds": [0, 1, 2],
+        "rows": ["bw/cair-seeable", "bw/sac", *[f"{r.task}/{r.name}" for r in NOISE_ROWS]],
+        "budgets": {"bw": Budget(30_000, 3_000, 5)},
+        "params": [],
+        "folder": "quick",
+    },
+    # DQN-TAMER and Deep TAMER beside CAIR (push and P+G), in the quick profile's folder: its CAIR cells of the same
+    # seeds are reused, not rerun.
+    "tamer": {
+        "seeds": [0, 1, 2],
+        "rows": ["rpm/cair-push", "rpm/cair-pg", *[f"{r.task}/{r.name}" for r in TAMER_ROWS]],
+        "budgets": {"rpm": Budget(20_000, 2_000, 10)},
+        "params": [],
+        "folder": "quick",
+    },
+    # Long enough to test the headline (Robot Push Multi at 50% success in about 25 minutes) and "CAIR is overtaken
+    # later on BipedalWalker": 100,000 steps, the shipped CAIR rows and every baseline, 3 seeds. About 22 CPU-hours
+    # (scaled from quick's cells: RPM CAIR ~85 min a cell, SAC ~45, BW CAIR ~55), so 11 h on two cores.
+    "long": {
+        "seeds": [0, 1, 2],
+        "rows": [f"{r.task}/{r.name}" for r in ROWS],
+        "budgets": {"rpm": Budget(100_000, 5_000, 20, 10_000), "bw": Budget(100_000, 5_000, 5, 10_000)},
+        "params": [],
+    },
+    # Both readings of Robot Push Multi at the quick budget (20,000 steps): reading B's rows (task "rpmb") and the
+    # goal-push teacher on reading A, in the quick profile's folder beside reading A's rows of the same seeds and
+    # budget. Reading B's seeds first, so that a sitting cut short has whole seeds of it.
+    "quick-reach": {
+        "seeds": [0, 1, 2],
+        "rows": [*[f"{r.task}/{r.name}" for r in READING_B_ROWS], f"rpm/{GOALPUSH_A_ROW.name}"],
+        "budgets": {"rpmb": Budget(20_000, 2_000, 10), "rpm": Budget(20_000, 2_000, 10)},
+        "params": [],
+        "folder": "quick",
+    },
+    # DQN-TAMER and Deep TAMER on reading B, with and without the options, beside CAIR's reading-B cells of the same
+    # seeds (quick-reach's, in the same folder, reused).
+    "tamer-reach": {
+        "seeds": [0, 1, 2],
+        "rows": ["rpmb/cair-push", "rpmb/cair-pg", *[f"{r.task}/{r.name}" for r in READING_B_TAMER_ROWS]],
+        "budgets": {"rpmb": Budget(20_000, 2_000, 10)},
+        "params": [],
+        "folder": "quick",
+    },
+    # The same at the long budget (100,000 steps, evaluation every 5,000 over 20 episodes), in the long profile's
+    # folder beside reading A's rows.
+    "long-reach": {
+        "seeds": [0, 1, 2],
+        "rows": [*[f"{r.task}/{r.name}" for r in READING_B_ROWS], f"rpm/{GOALPUSH_A_ROW.name}"],
+        "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000), "rpm": Budget(100_000, 5_000, 20, 10_000)},
+        "params": [],
+        "folder": "long",
+    },
+    # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
+    "paper": {
+        "seeds": list(range(10)),
+        "rows": [f"{r.task}/{r.name}" for r in ROWS],
+        "budgets": {"rpm": Budget(200_000, 5_000, 20, 20_000), "bw": Budget(500_000, 10_000, 10, 20_000)},
+        "params": [],
+    },
+}
+
+
+#: every row any profile may name, by "task/name"
+KNOWN_ROWS = {
+    f"{r.task}/{r.name}": r
+    for r in [*ROWS, *PAPER_ROWS, *ABLATION_ROWS, *NOISE_ROWS, *TAMER_ROWS, *READING_B_ROWS, *READING_B_TAMER_ROWS,
+              GOALPUSH_A_ROW]
+}  # fmt: skip
