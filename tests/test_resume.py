@@ -109,8 +109,9 @@ def test_killed_run_resumes_as_a_saved_and_loaded_one(tmp_path):
         for field in ("observations", "actions", "rewards", "dones"):
             np.testing.assert_array_equal(getattr(a, field)[: a.size()], getattr(b, field)[: b.size()])
     assert [len(r) for r in resumed._recent] == [len(r) for r in reloaded._recent]
-    for counter in ("num_timesteps", "_n_updates", "_teach_n_updates", "_teach_added", "_episode_num"):
+    for counter in ("num_timesteps", "_n_updates", "_teach_n_updates", "_episode_num"):
         assert getattr(resumed, counter) == getattr(reloaded, counter), counter
+    assert vars(resumed._teach_schedule) == vars(reloaded._teach_schedule)
     before = _state(resumed)
     for name, value in _state(reloaded).items():
         assert th.equal(before[name], value), name

@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.evaluation import evaluate_policy
@@ -136,6 +137,27 @@ def test_dict_observations():
     assert model.trust(env.observation_space.sample()).shape == (1, 1)
 
 
+@pytest.mark.parametrize("ent_coef", ["auto", "auto_0.3", 0.05, "0.2"])
+def test_teach_entropy_coefficient_follows_sac_s_rule(ent_coef):
+    # SAC sets up its entropy coefficient inline in _setup_model; Teach's follows the same rule (teach_ent_coef
+    # takes what ent_coef takes), checked here against SAC itself.
+    from stable_baselines3 import SAC
+
+    from sb3_cair.cair.teach import entropy_coefficient
+
+    sac = SAC("MlpPolicy", "Pendulum-v1", ent_coef=ent_coef, learning_rate=7e-4, policy_kwargs=dict(SMALL), seed=0)
+    log_ent_coef, optimizer, tensor = entropy_coefficient(ent_coef, sac.device, 7e-4)
+    if getattr(sac, "log_ent_coef", None) is not None:
+        assert tensor is None and th.equal(log_ent_coef.detach(), sac.log_ent_coef.detach())
+        assert log_ent_coef.requires_grad and optimizer.defaults["lr"] == sac.ent_coef_optimizer.defaults["lr"]
+    else:
+        assert log_ent_coef is None and optimizer is None and th.equal(tensor, sac.ent_coef_tensor)
+    model = CAIR("MlpPolicy", taught_pendulum(), teach_ent_coef=ent_coef, policy_kwargs=SMALL, seed=0)
+    assert (model.teach_log_ent_coef is None) == (getattr(sac, "log_ent_coef", None) is None)
+    with pytest.raises(ValueError, match="teach_ent_coef must be 'auto'"):
+        CAIR("MlpPolicy", taught_pendulum(), teach_ent_coef="lots", policy_kwargs=SMALL)
+
+
 def test_teach_trains_with_every_attribute_sac_s_train_reads_swapped_or_shared():
     # Teach's update is SAC's own train() with Env's attributes swapped for Teach's. If a stable-baselines3 release
     # renames or adds an attribute train() reads, this fails, instead of Teach silently training with Env's value.
@@ -145,15 +167,15 @@ def test_teach_trains_with_every_attribute_sac_s_train_reads_swapped_or_shared()
 
     from stable_baselines3 import SAC
 
-    from sb3_cair.cair.cair import _SHARED_WITH_TEACH, _TEACH_COUNTERPARTS
+    from sb3_cair.cair.teach import SHARED_WITH_TEACH, TEACH_COUNTERPARTS
 
     def read(function):
         tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
         return {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute) and getattr(n.value, "id", "") == "self"}
 
     used = read(SAC.train) | read(SAC._update_learning_rate)
-    swapped = set(_TEACH_COUNTERPARTS)
-    assert used - swapped - set(_SHARED_WITH_TEACH) == set()  # nothing read that neither swaps nor is meant to share
+    swapped = set(TEACH_COUNTERPARTS)
+    assert used - swapped - set(SHARED_WITH_TEACH) == set()  # nothing read that neither swaps nor is meant to share
     assert swapped - used == set()  # nothing swapped that train() no longer reads
     model = CAIR("MlpPolicy", taught_pendulum(), learning_starts=0, batch_size=8, policy_kwargs=SMALL, seed=0)
     del model.teach_target_entropy  # as if a release had renamed it: the swap says so

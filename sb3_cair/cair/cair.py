@@ -1,87 +1,54 @@
+"""
+CAIR, the algorithm: SAC with a second learner (Teach) trained on a teacher's feedback, acting from a blend of both.
+
+Where things are: the blend and the policy that holds both actor-critics in :mod:`sb3_cair.cair.policies`; Teach's
+update (SAC's own ``train`` on swapped attributes), its schedule, entropy coefficient and the options beyond the paper
+in :mod:`sb3_cair.cair.teach`; reading the feedback from ``info`` and crediting it to past steps in
+:mod:`sb3_cair.common.collect` (the mixin this class starts with). This module wires them into SB3's ``SAC``: the
+constructor, the setup of Teach beside SAC's own, collecting, training, saving and loading.
+
+Sources: the paper ("Environment Guided Interactive Reinforcement Learning: Learning from Binary Feedback in
+High-Dimensional Robot Task Environments", extended abstract) for the learners and the blend; the authors' research
+code (AABL-Lab/IROS2022_CAIR) for Teach's defaults and the ``"reference"`` trust; SB3's ``SAC`` for everything else.
+"""
+
 from __future__ import annotations
 
 import io
 import pathlib
-from collections import deque
-from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
-from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.noise import ActionNoise
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
-from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, update_learning_rate
 from stable_baselines3.sac import SAC
 
 from sb3_cair.cair.policies import (
+    BLEND_SETTINGS,
     CAIRPolicy,
     CnnPolicy,
     MlpPolicy,
     MultiInputPolicy,
+    pop_blend_settings,
     validate_kappa,
-    validate_trust,
-    validate_trust_filter,
 )
-from sb3_cair.common.buffers import DictFeedbackReplayBuffer, FeedbackReplayBuffer
-from sb3_cair.common.collect import FeedbackCollector, buffer_class_for, merge_policy_options, resolve_policy
+from sb3_cair.cair.teach import (
+    EngagementTrust,
+    TeachSchedule,
+    check_options,
+    setup_teach,
+    teach_learner,
+    train_towards_approved,
+)
+from sb3_cair.common.collect import FeedbackCollector, merge_policy_options, resolve_policy
 from sb3_cair.common.feedback import FEEDBACK_KEY
 
 SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
-
-#: The blend's settings, kept by the policy: CAIR's argument name -> (the policy's attribute, its validator).
-#: ``CAIR.load`` applies them to the policy instead of SB3's attribute update; ``save`` writes the policy's values.
-_BLEND_SETTINGS = {
-    "kappa": ("kappa", validate_kappa),
-    "trust": ("trust_measure", validate_trust),
-    "trust_filter": ("trust_filter", validate_trust_filter),
-}
-
-# Attributes that SAC's update reads, paired with the Teach learner's counterparts. Exchanging them
-# lets the Teach learner be trained by SAC's own ``train`` (same losses, same code), on its own
-# networks, buffer, discount, entropy coefficient and learning-rate schedule.
-_TEACH_COUNTERPARTS = {
-    "actor": "teach_actor",
-    "critic": "teach_critic",
-    "critic_target": "teach_critic_target",
-    "replay_buffer": "teach_buffer",
-    "gamma": "teach_gamma",
-    "lr_schedule": "teach_lr_schedule",
-    "log_ent_coef": "teach_log_ent_coef",
-    "ent_coef_optimizer": "teach_ent_coef_optimizer",
-    "ent_coef_tensor": "teach_ent_coef_tensor",
-    "target_entropy": "teach_target_entropy",
-    "batch_norm_stats": "teach_batch_norm_stats",
-    "batch_norm_stats_target": "teach_batch_norm_stats_target",
-    "_n_updates": "_teach_n_updates",
-}
-#: Set by SAC for one kind of entropy coefficient only (``log_ent_coef`` for "auto", ``ent_coef_tensor`` for a fixed
-#: one): absent on a learner with the other kind, which the swap allows.
-_SET_BY_ENT_COEF = frozenset({"log_ent_coef", "ent_coef_tensor", "teach_log_ent_coef", "teach_ent_coef_tensor"})
-#: What SAC's ``train`` (and its ``_update_learning_rate``; stable-baselines3 2.9) reads that both learners share:
-#: the update rule's settings and plumbing. Every other attribute it reads must be in ``_TEACH_COUNTERPARTS``
-#: (``tests/test_run.py`` checks SAC's source against both, so that an SB3 release that renames one fails there).
-_SHARED_WITH_TEACH = ("_update_learning_rate", "_current_progress_remaining", "_vec_normalize_env", "logger", "policy",
-                      "target_update_interval", "tau", "use_sde")  # fmt: skip
-
-
-class _PrefixedLogger:
-    """Forwards to an SB3 logger, recording ``train/x`` as ``train/teach_x``."""
-
-    def __init__(self, logger: Logger):
-        self._logger = logger
-
-    def record(self, key: str, value: Any, exclude: str | tuple[str, ...] | None = None) -> None:
-        if key.startswith("train/"):
-            key = "train/teach_" + key[len("train/") :]
-        self._logger.record(key, value, exclude)
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._logger, name)
 
 
 class CAIR(FeedbackCollector, SAC):
@@ -96,9 +63,6 @@ class CAIR(FeedbackCollector, SAC):
     only the transitions that received feedback, with reward = feedback. CAIR acts from
     ``Normal(mu, sigma_env)`` squashed by ``tanh``, where ``mu`` blends the two pre-squash means with the
     per-dimension trust ``delta = min(tanh(KL), kappa)`` (:func:`sb3_cair.cair.policies.cair_blend`).
-
-    Paper: "Environment Guided Interactive Reinforcement Learning: Learning from Binary Feedback in
-    High-Dimensional Robot Task Environments" (extended abstract); research code: AABL-Lab/IROS2022_CAIR.
 
     The Env learner's defaults are SAC's, so that ``kappa=0`` is SAC in distribution: CAIR acts from Env's
     actor alone and Env learns as SAC does; Teach still trains, drawing from the same random streams, so a
@@ -177,6 +141,11 @@ class CAIR(FeedbackCollector, SAC):
     }
     policy: CAIRPolicy
     teach_buffer: ReplayBuffer
+    # set up beside SAC's own by sb3_cair.cair.teach.setup_teach
+    teach_lr_schedule: Schedule
+    teach_target_entropy: str | float
+    teach_batch_norm_stats: list[th.Tensor]
+    teach_batch_norm_stats_target: list[th.Tensor]
 
     def __init__(
         self,
@@ -228,35 +197,10 @@ class CAIR(FeedbackCollector, SAC):
         blend = dict(kappa=kappa, trust=trust, trust_filter=trust_filter)
         policy_kwargs = merge_policy_options("CAIR", policy_kwargs, blend)
         for name, value in blend.items():
-            policy_kwargs[name] = _BLEND_SETTINGS[name][1](value)
-        try:
-            teach_bc_coef = float(teach_bc_coef)
-        except (TypeError, ValueError):
-            raise ValueError(f"teach_bc_coef must be a number >= 0 (0 turns the term off), got {teach_bc_coef!r}.") from None
-        if not teach_bc_coef >= 0.0 or teach_bc_coef == float("inf"):
-            raise ValueError(f"teach_bc_coef must be a finite number >= 0 (0 turns the term off), got {teach_bc_coef!r}.")
-        if teach_updates_per_feedback is not None:
-            try:
-                teach_updates_per_feedback = float(teach_updates_per_feedback)
-            except (TypeError, ValueError):
-                teach_updates_per_feedback = float("nan")
-            if not 0.0 < teach_updates_per_feedback < float("inf"):
-                raise ValueError(
-                    "teach_updates_per_feedback must be None (as many Teach updates as Env updates) or a number > 0 "
-                    f"(Teach gradient steps per new feedback transition), got {teach_updates_per_feedback!r}."
-                )
-        if not (isinstance(teach_buffer_size, (int, np.integer)) and teach_buffer_size > 0):
-            raise ValueError(f"teach_buffer_size must be a positive integer, got {teach_buffer_size!r}.")
-        if not 0.0 <= float(teach_gamma) <= 1.0:
-            raise ValueError(f"teach_gamma must be in [0, 1], got {teach_gamma!r}.")
-        if engagement_window is not None and (
-            isinstance(engagement_window, bool)
-            or not isinstance(engagement_window, (int, np.integer))
-            or engagement_window < 1
-        ):
-            raise ValueError(
-                f"engagement_window must be None (the paper's blend) or a positive number of steps, got {engagement_window!r}."
-            )
+            policy_kwargs[name] = BLEND_SETTINGS[name][1](value)
+        teach_bc_coef, teach_updates_per_feedback = check_options(
+            teach_bc_coef, teach_updates_per_feedback, teach_buffer_size, teach_gamma, engagement_window
+        )
         self._init_feedback(feedback_key, feedback_horizon)  # checked before SB3 builds anything
 
         super().__init__(
@@ -295,14 +239,9 @@ class CAIR(FeedbackCollector, SAC):
         self.teach_ent_coef = teach_ent_coef
         self.teach_bc_coef = teach_bc_coef
         self.teach_updates_per_feedback = teach_updates_per_feedback
-        self._teach_added = 0  # feedback transitions stored so far
-        self._teach_added_at_update: int | None = None  # ... when Teach's update schedule last looked
-        self._teach_update_credit = 0.0
+        self._teach_schedule = TeachSchedule(teach_updates_per_feedback)
         self.engagement_window = None if engagement_window is None else int(engagement_window)
-        self._engagement_recent: deque[bool] = deque(maxlen=self.engagement_window or 1)
-        self._engagement_recent_spoken = 0  # how many of _engagement_recent carried feedback
-        self._engagement_steps = 0  # steps since the teacher first spoke
-        self._engagement_spoken = 0  # ... and those that carried feedback
+        self._engagement = None if engagement_window is None else EngagementTrust(int(engagement_window))
         self.teach_buffer = None  # type: ignore[assignment]
         self.teach_log_ent_coef: th.Tensor | None = None
         self.teach_ent_coef_optimizer: th.optim.Adam | None = None
@@ -316,36 +255,7 @@ class CAIR(FeedbackCollector, SAC):
 
     def _setup_model(self) -> None:
         super()._setup_model()
-        self.teach_lr_schedule = FloatSchedule(self.teach_learning_rate)
-        for optimizer in (self.teach_actor.optimizer, self.teach_critic.optimizer):
-            update_learning_rate(optimizer, self.teach_lr_schedule(1))
-        self.teach_target_entropy = self.target_entropy
-        self.teach_batch_norm_stats = get_parameters_by_name(self.teach_critic, ["running_"])
-        self.teach_batch_norm_stats_target = get_parameters_by_name(self.teach_critic_target, ["running_"])
-        self.teach_log_ent_coef, self.teach_ent_coef_optimizer, self.teach_ent_coef_tensor = None, None, None
-        if isinstance(self.teach_ent_coef, str) and self.teach_ent_coef.startswith("auto"):
-            init_value = float(self.teach_ent_coef.split("_")[1]) if "_" in self.teach_ent_coef else 1.0
-            if not init_value > 0.0:
-                raise ValueError(f"The initial value of teach_ent_coef must be greater than 0, got {self.teach_ent_coef!r}.")
-            self.teach_log_ent_coef = th.log(th.ones(1, device=self.device) * init_value).requires_grad_(True)
-            self.teach_ent_coef_optimizer = th.optim.Adam([self.teach_log_ent_coef], lr=self.teach_lr_schedule(1))
-        else:
-            try:
-                value = float(self.teach_ent_coef)
-            except ValueError:
-                raise ValueError(
-                    f"teach_ent_coef must be 'auto', 'auto_<init>' or a float, got {self.teach_ent_coef!r}."
-                ) from None
-            self.teach_ent_coef_tensor = th.tensor(value, device=self.device)
-        if self.teach_buffer is None:
-            buffer_class = buffer_class_for(self.observation_space, FeedbackReplayBuffer, DictFeedbackReplayBuffer)
-            self.teach_buffer = buffer_class(
-                self.teach_buffer_size,
-                self.observation_space,
-                self.action_space,
-                device=self.device,
-                n_envs=1,  # feedback transitions are stored one at a time
-            )
+        setup_teach(self)
 
     def _create_aliases(self) -> None:
         super()._create_aliases()
@@ -369,7 +279,7 @@ class CAIR(FeedbackCollector, SAC):
     def _sync_blend_settings(self) -> None:
         """Copy the policy's blend settings (which users may set on ``model.policy``) into what is saved."""
         if hasattr(self, "policy"):
-            self.policy_kwargs.update({name: getattr(self.policy, attr) for name, (attr, _) in _BLEND_SETTINGS.items()})
+            self.policy_kwargs.update({name: getattr(self.policy, attr) for name, (attr, _) in BLEND_SETTINGS.items()})
 
     def trust(self, observation: np.ndarray | dict[str, np.ndarray]) -> np.ndarray:
         """
@@ -394,7 +304,7 @@ class CAIR(FeedbackCollector, SAC):
     ) -> None:
         # The Teach learner's reward is the feedback itself: every credited transition in full (weights unused).
         self.teach_buffer.add(obs, next_obs, action, np.array([float(feedback)]), np.array([done]), [info])
-        self._teach_added += 1
+        self._teach_schedule.added += 1
 
     def _sample_action(
         self, learning_starts: int, action_noise: ActionNoise | None = None, n_envs: int = 1
@@ -412,24 +322,9 @@ class CAIR(FeedbackCollector, SAC):
     def _store_transition(self, replay_buffer: Any, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray,
                           dones: np.ndarray, infos: list[dict[str, Any]]) -> None:  # fmt: skip
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
-        if self.engagement_window is not None:
-            self._follow_engagement(infos)
-
-    def _follow_engagement(self, infos: list[dict[str, Any]]) -> None:
-        """Update the trust's engagement factor from this step's feedback (see ``engagement_window``)."""
-        recent = self._engagement_recent
-        for info in infos:  # (the mixin has validated every value)
-            spoke = info.get(self.feedback_key, 0) != 0
-            if spoke or self._engagement_steps > 0:
-                self._engagement_steps += 1
-                self._engagement_spoken += int(spoke)
-                if len(recent) == recent.maxlen:  # the oldest step leaves the window
-                    self._engagement_recent_spoken -= int(recent[0])
-                recent.append(spoke)
-                self._engagement_recent_spoken += int(spoke)
-        if self._engagement_steps > 0:
-            overall = self._engagement_spoken / self._engagement_steps
-            self.policy.engagement_scale = min(1.0, self._engagement_recent_spoken / len(recent) / overall)
+        if self._engagement is not None:  # (the mixin has validated every feedback value)
+            spoke = [info.get(self.feedback_key, 0) != 0 for info in infos]
+            self.policy.engagement_scale = self._engagement.update(spoke)
 
     def dump_logs(self) -> None:
         self._record_feedback_stats(self.logger)
@@ -443,32 +338,9 @@ class CAIR(FeedbackCollector, SAC):
 
     # ------------------------------------------------------------------ training
 
-    @contextmanager
-    def _teach_learner(self) -> Iterator[None]:
+    def _teach_learner(self) -> AbstractContextManager[None]:
         """Within this context, SAC's attributes are Teach's (and vice versa), and train/ logs are train/teach_."""
-        names = list(_TEACH_COUNTERPARTS.items())
-
-        missing = [name for pair in names for name in pair if not hasattr(self, name) and name not in _SET_BY_ENT_COEF]
-        if missing:  # a swap of a missing attribute would train Teach with Env's value, silently
-            raise AttributeError(
-                f"CAIR trains Teach with SAC's own train() by swapping attributes, and {missing} are missing: this "
-                "stable-baselines3 release renamed them. Use stable-baselines3 2.9, or update _TEACH_COUNTERPARTS."
-            )
-
-        def exchange() -> None:
-            for env_name, teach_name in names:
-                env_value, teach_value = getattr(self, env_name, None), getattr(self, teach_name, None)
-                setattr(self, env_name, teach_value)
-                setattr(self, teach_name, env_value)
-
-        logger = self._logger
-        exchange()
-        self._logger = _PrefixedLogger(logger)  # type: ignore[assignment]
-        try:
-            yield
-        finally:
-            self._logger = logger
-            exchange()
+        return teach_learner(self)
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         # Env learner: SAC's update on the Env buffer (environment reward).
@@ -485,37 +357,11 @@ class CAIR(FeedbackCollector, SAC):
 
     def _teach_gradient_steps(self, gradient_steps: int) -> int:
         """How many gradient steps Teach does now (``teach_updates_per_feedback``; else Env's count)."""
-        if self.teach_updates_per_feedback is None:
-            return gradient_steps
-        if self._teach_added_at_update is None:  # Teach's first update: count feedback from now on
-            self._teach_added_at_update = self._teach_added - 1
-        new = self._teach_added - self._teach_added_at_update
-        self._teach_added_at_update = self._teach_added
-        self._teach_update_credit += self.teach_updates_per_feedback * new
-        steps = int(self._teach_update_credit)
-        self._teach_update_credit -= steps
-        return steps
+        return self._teach_schedule.steps(gradient_steps)
 
     def _train_teach_towards_approved(self, gradient_steps: int, batch_size: int) -> None:
         """Teach's actor steps on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over approved transitions."""
-        losses = []
-        for _ in range(gradient_steps):
-            data = self.teach_buffer.sample(batch_size, env=self._vec_normalize_env)
-            approved = data.rewards.flatten() > 0
-            if not bool(approved.any()):
-                continue
-            with th.no_grad():
-                q_values = th.cat(self.teach_critic(data.observations, data.actions), dim=1)
-                scale = q_values.abs().mean().clamp_min(1.0)
-            actions_pi = self.teach_actor(data.observations, deterministic=True)
-            squared_error = ((actions_pi - data.actions) ** 2).sum(dim=1)
-            loss = self.teach_bc_coef * scale * squared_error[approved].mean()
-            self.teach_actor.optimizer.zero_grad()
-            loss.backward()
-            self.teach_actor.optimizer.step()
-            losses.append(float(squared_error[approved].mean().detach()))
-        if losses:
-            self.logger.record("train/teach_bc_loss", float(np.mean(losses)))
+        train_towards_approved(self, gradient_steps, batch_size)
 
     def learn(
         self: SelfCAIR,
@@ -566,15 +412,7 @@ class CAIR(FeedbackCollector, SAC):
         continues with them; other keywords act as in SB3.
         """
         custom_objects = dict(custom_objects or {})
-        blend: dict[str, Any] = {}
-        for source in (custom_objects, kwargs):
-            for name in _BLEND_SETTINGS:
-                if name in source:
-                    value = source.pop(name)
-                    if name in blend and blend[name] != value:
-                        raise ValueError(f"CAIR.load got two values for {name}: {blend[name]!r} and {value!r}.")
-                    blend[name] = value
-        blend = {name: _BLEND_SETTINGS[name][1](value) for name, value in blend.items()}  # before anything is loaded
+        blend = pop_blend_settings(custom_objects, kwargs)  # checked before anything is loaded
         model = super().load(
             path,
             env=env,
@@ -584,10 +422,10 @@ class CAIR(FeedbackCollector, SAC):
             force_reset=force_reset,
             **kwargs,
         )
-        for name in _BLEND_SETTINGS:  # written by older versions, which let these keywords into the instance dict
+        for name in BLEND_SETTINGS:  # written by older versions, which let these keywords into the instance dict
             model.__dict__.pop(name, None)
         for name, value in blend.items():
-            setattr(model.policy, _BLEND_SETTINGS[name][0], value)
+            setattr(model.policy, BLEND_SETTINGS[name][0], value)
         model._sync_blend_settings()
         return model
 

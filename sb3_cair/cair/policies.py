@@ -48,6 +48,29 @@ def validate_trust_filter(trust_filter: Any) -> str | None:
     return trust_filter
 
 
+#: The blend's settings, kept by the policy: CAIR's argument name -> (the policy's attribute, its validator).
+#: ``CAIR.load`` applies them to the policy instead of SB3's attribute update; ``save`` writes the policy's values.
+BLEND_SETTINGS = {
+    "kappa": ("kappa", validate_kappa),
+    "trust": ("trust_measure", validate_trust),
+    "trust_filter": ("trust_filter", validate_trust_filter),
+}
+
+
+def pop_blend_settings(*sources: dict[str, Any]) -> dict[str, Any]:
+    """Take the blend's settings out of ``sources`` (``CAIR.load``'s ``custom_objects`` and keywords), validated;
+    the same setting given twice with different values is refused."""
+    blend: dict[str, Any] = {}
+    for source in sources:
+        for name in BLEND_SETTINGS:
+            if name in source:
+                value = source.pop(name)
+                if name in blend and blend[name] != value:
+                    raise ValueError(f"CAIR.load got two values for {name}: {blend[name]!r} and {value!r}.")
+                blend[name] = value
+    return {name: BLEND_SETTINGS[name][1](value) for name, value in blend.items()}
+
+
 def cair_blend(
     mean_env: th.Tensor,
     std_env: th.Tensor,

@@ -1,0 +1,251 @@
+"""
+CAIR's Teach learner, apart from the algorithm that holds it:
+
+- ``teach_learner``: SAC's own ``train()`` run on Teach's networks, buffer and settings, by swapping the attributes
+  it reads (``TEACH_COUNTERPARTS``; ``SHARED_WITH_TEACH`` lists what both learners share);
+- ``setup_teach``: Teach's counterparts of what ``SAC._setup_model`` sets up for Env;
+- ``entropy_coefficient``: Teach's entropy coefficient, set up by SAC's rule for ``ent_coef``;
+- ``TeachSchedule``: how many gradient steps Teach does per update (``teach_updates_per_feedback``);
+- ``train_towards_approved``: the optional term that pulls Teach's actor towards the approved actions;
+- ``EngagementTrust``: the optional factor that makes the trust follow the teacher's engagement;
+- ``check_options``: the checks of CAIR's own constructor arguments, before SB3 builds anything.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch as th
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, update_learning_rate
+
+from sb3_cair.common.buffers import DictFeedbackReplayBuffer, FeedbackReplayBuffer
+from sb3_cair.common.collect import buffer_class_for
+
+if TYPE_CHECKING:
+    from sb3_cair.cair.cair import CAIR
+
+#: Attributes that SAC's update reads, paired with the Teach learner's counterparts. Exchanging them lets the Teach
+#: learner be trained by SAC's own ``train`` (same losses, same code), on its own networks, buffer, discount, entropy
+#: coefficient and learning-rate schedule.
+TEACH_COUNTERPARTS = {
+    "actor": "teach_actor",
+    "critic": "teach_critic",
+    "critic_target": "teach_critic_target",
+    "replay_buffer": "teach_buffer",
+    "gamma": "teach_gamma",
+    "lr_schedule": "teach_lr_schedule",
+    "log_ent_coef": "teach_log_ent_coef",
+    "ent_coef_optimizer": "teach_ent_coef_optimizer",
+    "ent_coef_tensor": "teach_ent_coef_tensor",
+    "target_entropy": "teach_target_entropy",
+    "batch_norm_stats": "teach_batch_norm_stats",
+    "batch_norm_stats_target": "teach_batch_norm_stats_target",
+    "_n_updates": "_teach_n_updates",
+}
+#: Set by SAC for one kind of entropy coefficient only (``log_ent_coef`` for "auto", ``ent_coef_tensor`` for a fixed
+#: one): absent on a learner with the other kind, which the swap allows.
+SET_BY_ENT_COEF = frozenset({"log_ent_coef", "ent_coef_tensor", "teach_log_ent_coef", "teach_ent_coef_tensor"})
+#: What SAC's ``train`` (and its ``_update_learning_rate``; stable-baselines3 2.9) reads that both learners share:
+#: the update rule's settings and plumbing. Every other attribute it reads must be in ``TEACH_COUNTERPARTS``
+#: (``tests/test_run.py`` checks SAC's source against both, so that an SB3 release that renames one fails there).
+SHARED_WITH_TEACH = ("_update_learning_rate", "_current_progress_remaining", "_vec_normalize_env", "logger", "policy",
+                     "target_update_interval", "tau", "use_sde")  # fmt: skip
+
+
+class _PrefixedLogger:
+    """Forwards to an SB3 logger, recording ``train/x`` as ``train/teach_x``."""
+
+    def __init__(self, logger: Logger):
+        self._logger = logger
+
+    def record(self, key: str, value: Any, exclude: str | tuple[str, ...] | None = None) -> None:
+        if key.startswith("train/"):
+            key = "train/teach_" + key[len("train/") :]
+        self._logger.record(key, value, exclude)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._logger, name)
+
+
+@contextmanager
+def teach_learner(model: CAIR) -> Iterator[None]:
+    """Within this context, ``model``'s SAC attributes are Teach's (and vice versa), and train/ logs are train/teach_."""
+    names = list(TEACH_COUNTERPARTS.items())
+    missing = [name for pair in names for name in pair if not hasattr(model, name) and name not in SET_BY_ENT_COEF]
+    if missing:  # a swap of a missing attribute would train Teach with Env's value, silently
+        raise AttributeError(
+            f"CAIR trains Teach with SAC's own train() by swapping attributes, and {missing} are missing: this "
+            "stable-baselines3 release renamed them. Use stable-baselines3 2.9, or update TEACH_COUNTERPARTS."
+        )
+
+    def exchange() -> None:
+        for env_name, teach_name in names:
+            env_value, teach_value = getattr(model, env_name, None), getattr(model, teach_name, None)
+            setattr(model, env_name, teach_value)
+            setattr(model, teach_name, env_value)
+
+    logger = model._logger
+    exchange()
+    model._logger = _PrefixedLogger(logger)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        model._logger = logger
+        exchange()
+
+
+def setup_teach(model: CAIR) -> None:
+    """Teach's counterparts of what ``SAC._setup_model`` sets up for Env (after it ran): learning-rate schedule,
+    target entropy, batch-norm statistics, entropy coefficient, and its buffer (for feedback transitions)."""
+    model.teach_lr_schedule = FloatSchedule(model.teach_learning_rate)
+    for optimizer in (model.teach_actor.optimizer, model.teach_critic.optimizer):
+        update_learning_rate(optimizer, model.teach_lr_schedule(1))
+    model.teach_target_entropy = model.target_entropy
+    model.teach_batch_norm_stats = get_parameters_by_name(model.teach_critic, ["running_"])
+    model.teach_batch_norm_stats_target = get_parameters_by_name(model.teach_critic_target, ["running_"])
+    model.teach_log_ent_coef, model.teach_ent_coef_optimizer, model.teach_ent_coef_tensor = entropy_coefficient(
+        model.teach_ent_coef, model.device, model.teach_lr_schedule(1)
+    )
+    if model.teach_buffer is None:
+        buffer_class = buffer_class_for(model.observation_space, FeedbackReplayBuffer, DictFeedbackReplayBuffer)
+        model.teach_buffer = buffer_class(
+            model.teach_buffer_size,
+            model.observation_space,
+            model.action_space,
+            device=model.device,
+            n_envs=1,  # feedback transitions are stored one at a time
+        )
+
+
+def entropy_coefficient(
+    ent_coef: str | float, device: th.device, learning_rate: float, name: str = "teach_ent_coef"
+) -> tuple[th.Tensor | None, th.optim.Adam | None, th.Tensor | None]:
+    """
+    ``(log_ent_coef, its optimizer, ent_coef_tensor)`` for an entropy coefficient given as SAC takes ``ent_coef``
+    (SAC sets up its own inline in ``SAC._setup_model``; ``tests/test_run.py`` checks that both agree): ``"auto"``
+    or ``"auto_<init>"`` learns it (from 1.0 or ``<init>``), a number fixes it.
+    """
+    if isinstance(ent_coef, str) and ent_coef.startswith("auto"):
+        init_value = float(ent_coef.split("_")[1]) if "_" in ent_coef else 1.0
+        if not init_value > 0.0:
+            raise ValueError(f"The initial value of {name} must be greater than 0, got {ent_coef!r}.")
+        log_ent_coef = th.log(th.ones(1, device=device) * init_value).requires_grad_(True)
+        return log_ent_coef, th.optim.Adam([log_ent_coef], lr=learning_rate), None
+    try:
+        value = float(ent_coef)
+    except ValueError:
+        raise ValueError(f"{name} must be 'auto', 'auto_<init>' or a float, got {ent_coef!r}.") from None
+    return None, None, th.tensor(value, device=device)
+
+
+class TeachSchedule:
+    """
+    How many gradient steps Teach does at each update: Env's count (``per_feedback=None``, the paper's), or
+    ``per_feedback`` steps per feedback transition stored since Teach's last update, fractions carried over.
+    """
+
+    def __init__(self, per_feedback: float | None) -> None:
+        self.per_feedback = per_feedback
+        self.added = 0  # feedback transitions stored so far
+        self.added_at_update: int | None = None  # ... when Teach's schedule last looked
+        self.credit = 0.0
+
+    def steps(self, gradient_steps: int) -> int:
+        if self.per_feedback is None:
+            return gradient_steps
+        if self.added_at_update is None:  # Teach's first update: count feedback from now on
+            self.added_at_update = self.added - 1
+        new = self.added - self.added_at_update
+        self.added_at_update = self.added
+        self.credit += self.per_feedback * new
+        steps = int(self.credit)
+        self.credit -= steps
+        return steps
+
+
+def train_towards_approved(model: CAIR, gradient_steps: int, batch_size: int) -> None:
+    """Teach's actor steps on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over approved transitions."""
+    losses = []
+    for _ in range(gradient_steps):
+        data = model.teach_buffer.sample(batch_size, env=model._vec_normalize_env)
+        approved = data.rewards.flatten() > 0
+        if not bool(approved.any()):
+            continue
+        with th.no_grad():
+            q_values = th.cat(model.teach_critic(data.observations, data.actions), dim=1)
+            scale = q_values.abs().mean().clamp_min(1.0)
+        actions_pi = model.teach_actor(data.observations, deterministic=True)
+        squared_error = ((actions_pi - data.actions) ** 2).sum(dim=1)
+        loss = model.teach_bc_coef * scale * squared_error[approved].mean()
+        model.teach_actor.optimizer.zero_grad()
+        loss.backward()
+        model.teach_actor.optimizer.step()
+        losses.append(float(squared_error[approved].mean().detach()))
+    if losses:
+        model.logger.record("train/teach_bc_loss", float(np.mean(losses)))
+
+
+class EngagementTrust:
+    """
+    The trust's engagement factor (``engagement_window``): ``min(1, r_w / r)``, with ``r_w`` the share of the last
+    ``window`` steps that carried feedback and ``r`` that share since the teacher first spoke (1 until then).
+    """
+
+    def __init__(self, window: int) -> None:
+        self.recent: deque[bool] = deque(maxlen=window)
+        self.recent_spoken = 0  # how many of ``recent`` carried feedback
+        self.steps = 0  # steps since the teacher first spoke
+        self.spoken = 0  # ... and those that carried feedback
+
+    def update(self, spoke: list[bool]) -> float:
+        """Take one step's "carried feedback?" per environment; the factor after it."""
+        for flag in spoke:
+            if flag or self.steps > 0:
+                self.steps += 1
+                self.spoken += int(flag)
+                if len(self.recent) == self.recent.maxlen:  # the oldest step leaves the window
+                    self.recent_spoken -= int(self.recent[0])
+                self.recent.append(flag)
+                self.recent_spoken += int(flag)
+        if self.steps == 0:
+            return 1.0
+        return min(1.0, self.recent_spoken / len(self.recent) / (self.spoken / self.steps))
+
+
+def check_options(
+    teach_bc_coef: Any, teach_updates_per_feedback: Any, teach_buffer_size: Any, teach_gamma: Any, engagement_window: Any
+) -> tuple[float, float | None]:
+    """Check CAIR's own arguments (each with what to pass instead); ``teach_bc_coef`` and
+    ``teach_updates_per_feedback`` as numbers."""
+    try:
+        teach_bc_coef = float(teach_bc_coef)
+    except (TypeError, ValueError):
+        raise ValueError(f"teach_bc_coef must be a number >= 0 (0 turns the term off), got {teach_bc_coef!r}.") from None
+    if not teach_bc_coef >= 0.0 or teach_bc_coef == float("inf"):
+        raise ValueError(f"teach_bc_coef must be a finite number >= 0 (0 turns the term off), got {teach_bc_coef!r}.")
+    if teach_updates_per_feedback is not None:
+        try:
+            teach_updates_per_feedback = float(teach_updates_per_feedback)
+        except (TypeError, ValueError):
+            teach_updates_per_feedback = float("nan")
+        if not 0.0 < teach_updates_per_feedback < float("inf"):
+            raise ValueError(
+                "teach_updates_per_feedback must be None (as many Teach updates as Env updates) or a number > 0 "
+                f"(Teach gradient steps per new feedback transition), got {teach_updates_per_feedback!r}."
+            )
+    if not (isinstance(teach_buffer_size, (int, np.integer)) and teach_buffer_size > 0):
+        raise ValueError(f"teach_buffer_size must be a positive integer, got {teach_buffer_size!r}.")
+    if not 0.0 <= float(teach_gamma) <= 1.0:
+        raise ValueError(f"teach_gamma must be in [0, 1], got {teach_gamma!r}.")
+    if engagement_window is not None and (
+        isinstance(engagement_window, bool) or not isinstance(engagement_window, (int, np.integer)) or engagement_window < 1
+    ):
+        raise ValueError(
+            f"engagement_window must be None (the paper's blend) or a positive number of steps, got {engagement_window!r}."
+        )
+    return teach_bc_coef, teach_updates_per_feedback
