@@ -25,7 +25,7 @@ import numpy as np
 from _common import write_result
 
 
-def measure(env_id: str, pace: float, steps: int, learning_starts: int, learner: str) -> dict:
+def measure(env_id: str, pace: float, steps: int, learning_starts: int, learner: str, frame_size: int | None) -> dict:
     import torch
     from playwright.sync_api import sync_playwright
     from stable_baselines3.common.callbacks import BaseCallback
@@ -34,16 +34,16 @@ def measure(env_id: str, pace: float, steps: int, learning_starts: int, learner:
     from sb3_cair.human import FeedbackSource, HumanTeacher
     from sb3_cair.human.concurrent import ConcurrentLearner, default_updates_per_step
     from sb3_cair.human.server import TeachingServer
-    from sb3_cair.teach import hyperparameters, make_env
+    from sb3_cair.teach import LIVE_FRAME_SIZE, hyperparameters, make_env
 
     torch.set_num_threads(1)
     params = hyperparameters("cair", env_id, None, [f"learning_starts:{learning_starts}"])
     params.pop("n_timesteps", None)
     policy = params.pop("policy")
     source = FeedbackSource(steps_per_second=pace)
-    env = HumanTeacher(make_env(env_id), source)
+    env = HumanTeacher(make_env(env_id, frame_size), source)
     model = CAIR(policy, env, seed=0, **params)
-    concurrent = ConcurrentLearner(model) if learner == "thread" else None
+    concurrent = ConcurrentLearner(model, actor_late=lambda: env.lagging) if learner == "thread" else None
     stamps: list[float] = []
 
     class Stamp(BaseCallback):
@@ -71,6 +71,7 @@ def measure(env_id: str, pace: float, steps: int, learning_starts: int, learner:
     stats = concurrent.stats() if concurrent is not None else None
     return {
         "env_id": env_id,
+        "frame_size": frame_size or LIVE_FRAME_SIZE.get(env_id.split("-v")[0], "the env's own"),
         "learner": learner,
         "pace_asked": pace,
         "steps": steps,
@@ -85,6 +86,7 @@ def measure(env_id: str, pace: float, steps: int, learning_starts: int, learner:
         "updates_per_step": stats["updates_per_step"] if stats else default_updates_per_step(model),
         "updates_per_step_asked": stats["updates_per_step_asked"] if stats else None,
         "seconds_per_update": stats["seconds_per_update"] if stats else None,
+        "learner_gave_way": stats["gave_way"] if stats else None,
         "session_pace_reported": env.session_pace,
         "frames_shown_by_the_page": int(shown),
         "frame_latency_ms": {
@@ -102,6 +104,7 @@ def main() -> None:
     parser.add_argument("--learners", nargs="+", choices=("thread", "inline"), default=["inline", "thread"])
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--learning-starts", type=int, default=100)
+    parser.add_argument("--frame-size", type=int, default=None, help="as teach's --frame-size (default: its default)")
     parser.add_argument("--other-jobs", default="", help="what else ran on the machine, for the record")
     parser.add_argument("--out", default="benchmarks/results/teach_pace_learner.json")
     args = parser.parse_args()
@@ -110,12 +113,14 @@ def main() -> None:
         for pace in args.paces:
             for learner in args.learners:
                 name = f"{env_id} {pace:g} steps/s {learner}"
-                rows[name] = measure(env_id, pace, args.steps, args.learning_starts, learner)
+                rows[name] = measure(env_id, pace, args.steps, args.learning_starts, learner, args.frame_size)
                 print(name, rows[name], flush=True)
     result = {
         "command": f"python benchmarks/teach_pace.py --envs {' '.join(args.envs)} --paces "
         f"{' '.join(f'{p:g}' for p in args.paces)} --learners {' '.join(args.learners)} --steps {args.steps} "
-        f"--learning-starts {args.learning_starts} --out {args.out}",
+        f"--learning-starts {args.learning_starts}"
+        + (f" --frame-size {args.frame_size}" if args.frame_size else "")
+        + f" --out {args.out}",
         "setting": "CAIR, the shipped cair.yml entry of each env, learning from step 100, the page open in headless "
         "chromium, one torch thread; thread: sb3_cair.human.concurrent.ConcurrentLearner, inline: SB3's loop",
         "other_jobs": args.other_jobs,

@@ -38,6 +38,9 @@ ALGOS = ("cair", "dqn_tamer", "deep_tamer")
 #: ``learning_starts`` of a live session unless ``-params`` sets it: 200 steps are 20 s at 10 steps/s, so the first
 #: presses change what the person sees within about a minute (the shipped entries' 1,000 are 100 s).
 LIVE_LEARNING_STARTS = 200
+#: Frame sizes (pixels, square) a live session renders at, by task (without the version): Robot Push Multi's frames
+#: cost most of a step (MuJoCo's software rendering here: 35 ms at 480 pixels, 23 ms at 320), which the pace must hold.
+LIVE_FRAME_SIZE = {"RobotPushMulti": 320}
 #: What the page says the task is and what the person teaches, by env id prefix.
 TASKS = {
     "RobotPushMultiReach": "Robot Push Multi: the robot should push the ball to any of the four corner goals (the "
@@ -78,10 +81,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--learner", choices=("thread", "inline"), default="thread",
                         help="thread: gradient updates beside the stepping, so the robot keeps its pace (default); "
                         "inline: SB3's loop, the robot waiting for each batch of updates")  # fmt: skip
+    parser.add_argument("--frame-size", type=int, default=None, metavar="PIXELS",
+                        help="square frames of this many pixels, for envs that take width and height (default: "
+                        "320 for Robot Push Multi, whose rendering is most of a step's time; the page scales it)")  # fmt: skip
     parser.add_argument("--out", default="teach_runs", help="folder for the run's files")
     args = parser.parse_args(argv)
     try:  # refused here, in one line, before the learner is imported or anything is written
         check_remote(args.host, args.listen_anywhere)
+        if args.frame_size is not None and not 64 <= args.frame_size <= 2048:
+            raise ValueError(f"--frame-size takes 64 to 2048 pixels, got {args.frame_size}.")
         lo, hi = args.window
         if not 0 <= lo < hi:
             raise ValueError(f"--window takes LO HI seconds with 0 <= LO < HI, got {lo} {hi}.")
@@ -156,7 +164,9 @@ def live_settings(algo: str, params: dict[str, Any], overridden: set[str], windo
     return settings
 
 
-def make_env(env_id: str) -> Any:
+def make_env(env_id: str, frame_size: int | None = None) -> Any:
+    """The env a person watches: rendering ``rgb_array`` frames (Robot Push Multi from the top, ``frame_size``
+    pixels square if given, else :data:`LIVE_FRAME_SIZE`'s or the env's own)."""
     import gymnasium as gym
 
     import sb3_cair  # noqa: F401  (registers the tasks)
@@ -164,7 +174,17 @@ def make_env(env_id: str) -> Any:
     kwargs: dict[str, Any] = {"render_mode": "rgb_array"}
     if env_id.startswith("RobotPushMulti"):
         kwargs["view"] = "top"  # the arm never hides the ball or the goals
-    return gym.make(env_id, **kwargs)
+    size = frame_size if frame_size is not None else LIVE_FRAME_SIZE.get(env_id.split("-v")[0])
+    if size is not None:
+        kwargs.update(width=size, height=size)
+    try:
+        return gym.make(env_id, **kwargs)
+    except TypeError as error:
+        if frame_size is not None and ("width" in str(error) or "height" in str(error)):
+            raise ValueError(
+                f"--frame-size: {env_id} does not take a frame size (its renderer has no width/height)."
+            ) from None
+        raise
 
 
 def summary_figure(history: dict[str, list], path: Path) -> None:
@@ -236,6 +256,10 @@ def main(argv: list[str] | None = None) -> None:
     from sb3_cair.human.server import TeachingServer
     from sb3_cair.zoo import ALGORITHMS
 
+    try:  # before anything is said or written: a refusal leaves nothing behind
+        task_env = make_env(args.env, args.frame_size)
+    except ValueError as error:
+        raise SystemExit(f"python -m sb3_cair.teach: error: {error}") from None
     params = hyperparameters(args.algo, args.env, args.conf_file, args.hyperparams)
     n_timesteps = int(args.n_timesteps if args.n_timesteps is not None else params.pop("n_timesteps", 100_000))
     params.pop("n_timesteps", None)
@@ -267,10 +291,10 @@ def main(argv: list[str] | None = None) -> None:
         ratio = learner.stats()["updates_per_step"] if learner is not None else None
         return {"trust": None if trust is None else float(trust.mean()), "updates_per_step": ratio}
 
-    env = HumanTeacher(make_env(args.env), source, window=tuple(args.window), recorder=recorder, status=status)
+    env = HumanTeacher(task_env, source, window=tuple(args.window), recorder=recorder, status=status)
     model = ALGORITHMS[args.algo](policy, env, seed=args.seed, verbose=0, **params)
     holder["model"] = model
-    learner = ConcurrentLearner(model) if args.learner == "thread" else None
+    learner = ConcurrentLearner(model, actor_late=lambda: env.lagging) if args.learner == "thread" else None
     holder["learner"] = learner
     history: dict[str, list] = {"step": [], "feedback": [], "trust": [], "episode_end_step": [], "episode_success": [],
                                 "episode_return": []}  # fmt: skip

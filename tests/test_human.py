@@ -237,6 +237,35 @@ def test_pace_and_pause(tmp_path):
         source.set_pace(1000)
 
 
+def test_a_late_step_is_made_up_by_the_next_ones_and_a_stall_is_forgotten():
+    clock = FakeClock()
+    source = FeedbackSource(steps_per_second=10, clock=clock)
+    sleeps = []
+
+    def sleep(seconds):
+        sleeps.append(round(seconds, 6))
+        clock.t += seconds
+
+    env = HumanTeacher(Ticker(), source, sleep=sleep)
+    env.reset(seed=0)
+    env.step(np.zeros(1, np.float32))  # tick 0
+    started = clock.t
+    lagging = []
+    for work in (0.02, 0.15, 0.02, 0.02, 0.02):  # each step's own time; the second is half a tick late
+        env.step(np.zeros(1, np.float32))
+        lagging.append(env.lagging)
+        clock.t += work
+    assert lagging == [False, False, True, False, False]  # the step after the late one started late
+    env.step(np.zeros(1, np.float32))
+    # the steps kept their clock: 6 ticks of 0.1 s in 0.6 s, the late one made up by shorter waits after it
+    assert clock.t - started == pytest.approx(0.6) and env.session_pace == pytest.approx(10.0)
+    assert sleeps == [0.1, 0.08, 0.03, 0.08, 0.08]  # none before the step after the late one
+    clock.t += 5.0  # a stall of 50 ticks: not made up (no burst of 50 steps without a wait)
+    env.step(np.zeros(1, np.float32))
+    env.step(np.zeros(1, np.float32))
+    assert sleeps[-1] == pytest.approx(0.1)
+
+
 def test_bad_setup_is_refused(tmp_path):
     with pytest.raises(ValueError, match="render_mode='rgb_array'"):
         HumanTeacher(Ticker(render_mode=None), FeedbackSource())
@@ -436,8 +465,14 @@ def test_teach_refuses_a_remote_host_in_one_line_before_anything_is_written(tmp_
     import subprocess
     import sys
 
-    for extra, said in ((["--host", "0.0.0.0"], "--listen-anywhere"), (["--window", "0.5", "0.2"], "0 <= LO < HI")):
-        args = [sys.executable, "-m", "sb3_cair.teach", "--env", "RobotPushMulti-v0", "--out", str(tmp_path / "runs"), *extra]
+    refusals = [
+        ("RobotPushMulti-v0", ["--host", "0.0.0.0"], "--listen-anywhere"),
+        ("RobotPushMulti-v0", ["--window", "0.5", "0.2"], "0 <= LO < HI"),
+        ("RobotPushMulti-v0", ["--frame-size", "10"], "64 to 2048"),
+        ("BipedalWalker-v3", ["--frame-size", "320"], "does not take a frame size"),  # found once the env is made
+    ]
+    for env_id, extra, said in refusals:
+        args = [sys.executable, "-m", "sb3_cair.teach", "--env", env_id, "--out", str(tmp_path / "runs"), *extra]
         result = subprocess.run(args, capture_output=True, text=True, timeout=120)
         assert result.returncode == 1 and result.stdout == "", result
         assert result.stderr.count("\n") == 1 and said in result.stderr and "Traceback" not in result.stderr

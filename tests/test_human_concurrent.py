@@ -57,6 +57,26 @@ def test_the_learner_makes_the_updates_owed_and_leaves_the_model_as_it_was(tmp_p
     assert th.equal(_params(loaded), _params(model)) and loaded.gradient_steps == 1
 
 
+def test_the_learner_gives_way_while_the_actor_is_late():
+    # A late actor (HumanTeacher.lagging) gets the interpreter: the learner makes no update until it catches up.
+    model = CAIR("MlpPolicy", silent_ticker(), learning_starts=50, batch_size=16, policy_kwargs=TINY, seed=0)
+    late = {"now": True}
+    learner = ConcurrentLearner(model, actor_late=lambda: late["now"])
+
+    class CatchUp(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps == 150:
+                late["now"] = False  # caught up: the updates owed since step 50 are made from here
+            elif self.num_timesteps < 150:
+                time.sleep(0.002)  # room for the learner, which must not take it
+                assert learner.updates == 0
+            return True
+
+    learner.learn(400, callback=CatchUp())
+    stats = learner.stats()
+    assert stats["gave_way"] > 0 and 0 < stats["updates"] <= 350
+
+
 def test_the_robot_waits_for_one_update_not_for_a_batch_of_them():
     """64 updates every 64 steps (BipedalWalker's entry): inline, a step waits for all 64; here for none."""
     intervals = {}

@@ -27,6 +27,7 @@ from __future__ import annotations
 import copy
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
@@ -85,9 +86,19 @@ class ConcurrentLearner:
     :param updates_per_step: updates per environment step to keep up to (after ``learning_starts``); default
         :func:`default_updates_per_step`
     :param publish_every: seconds between publications of the learner's weights to the acting policy (at most)
+    :param actor_late: a function that says whether the acting thread is behind its pace (e.g. a
+        :class:`~sb3_cair.human.HumanTeacher`'s ``lagging``): while it is, the learner makes no update and lets
+        the actor catch up (Python runs one thread's code at a time), so the robot keeps its pace and the updates
+        per step fall instead. ``None``: the learner never gives way.
     """
 
-    def __init__(self, model: OffPolicyAlgorithm, updates_per_step: float | None = None, publish_every: float = 0.05):
+    def __init__(
+        self,
+        model: OffPolicyAlgorithm,
+        updates_per_step: float | None = None,
+        publish_every: float = 0.05,
+        actor_late: Callable[[], bool] | None = None,
+    ):
         if not isinstance(model, OffPolicyAlgorithm):
             raise ValueError(
                 f"ConcurrentLearner trains off-policy models (a replay buffer the learner samples while the actor "
@@ -100,6 +111,8 @@ class ConcurrentLearner:
         if isinstance(publish_every, bool) or not isinstance(publish_every, (int, float)) or not publish_every >= 0:
             raise ValueError(f"publish_every must be a non-negative number of seconds, got {publish_every!r}.")
         self.model, self.updates_per_step, self.publish_every = model, float(updates_per_step), float(publish_every)
+        self.actor_late = actor_late
+        self.gave_way = 0  # times the learner waited for a late actor
         self.acting_policy: Any = None
         self.publications = 0
         self._publish_lock = threading.Lock()
@@ -189,6 +202,11 @@ class ConcurrentLearner:
                     self._wake.wait(timeout=0.05)
                     self._wake.clear()
                     continue
+                if self.actor_late is not None and self.actor_late():
+                    self.gave_way += 1
+                    self._wake.wait(timeout=0.02)  # until the actor's next step (or a little while)
+                    self._wake.clear()
+                    continue
                 started = time.perf_counter()
                 model.train(gradient_steps=1, batch_size=model.batch_size)
                 self.learner_seconds += time.perf_counter() - started
@@ -209,4 +227,5 @@ class ConcurrentLearner:
             "updates_per_step_asked": self.updates_per_step,
             "seconds_per_update": self.learner_seconds / self.updates if self.updates else None,
             "publications": self.publications,
+            "gave_way": self.gave_way,
         }

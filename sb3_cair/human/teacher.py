@@ -28,6 +28,10 @@ from sb3_cair.common.feedback import FEEDBACK_KEY, steps_ago_key, weights_key
 from sb3_cair.human.source import FeedbackSource, Press
 
 PERSON_WINDOW = (0.1, 0.8)
+#: How far (in ticks of the pace) the steps may fall behind their clock and still catch up.
+MAX_LAG_TICKS = 2
+#: How late (in ticks) a step may start before the stepping counts as lagging (:attr:`HumanTeacher.lagging`).
+LATE_TICKS = 0.25
 #: A gap between two frames longer than this is recorded in :attr:`HumanTeacher.frame_gaps` (a visible freeze).
 GAP_REPORTED = 0.25
 
@@ -88,6 +92,8 @@ class HumanTeacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
         self._shown: deque[tuple[float, int | None]] = deque()  # (time shown, transition index or None for a reset)
         self._pending: deque[Press] = deque()
         self._last_step_at: float | None = None
+        self._next_step_at: float | None = None  # the tick the last step was due at
+        self.lagging = False  # whether the last step started late (after its tick)
         self._step_times: deque[float] = deque(maxlen=50)
         # The pace the person saw: seconds between consecutive steps, pauses left out.
         self.paced_steps, self.paced_seconds = 0, 0.0
@@ -163,16 +169,28 @@ class HumanTeacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def _paused_since_last_step(self) -> None:
         """A pause is not slowness: the interval across it counts in no pace and no frame gap."""
-        self._last_step_at = self._last_frame_at = None
+        self._last_step_at = self._last_frame_at = self._next_step_at = None
         self._step_times.clear()
 
     def _keep_pace(self) -> None:
+        """
+        Step on a clock of ``1 / pace`` ticks: a step that came late (a slow render, the learner holding the
+        interpreter) is made up by the next ones starting without a wait, so the pace holds on average as long as
+        steps take less than a tick on average; a lag over :data:`MAX_LAG_TICKS` ticks is forgotten instead (no
+        burst of catching up after a long stall).
+        """
         now = self.source.clock()
         if self._last_step_at is not None:
-            wait = self._last_step_at + 1.0 / self.source.pace - now
-            if wait > 0:
-                self.sleep(wait)
+            period = 1.0 / self.source.pace
+            due = (self._next_step_at if self._next_step_at is not None else self._last_step_at) + period
+            # late by more than LATE_TICKS: a learner beside the stepping should give way (ConcurrentLearner)
+            self.lagging = now - due > LATE_TICKS * period
+            if due > now:
+                self.sleep(due - now)
                 now = self.source.clock()
+            elif now - due > MAX_LAG_TICKS * period:
+                due = now
+            self._next_step_at = due
             self.paced_steps += 1
             self.paced_seconds += now - self._last_step_at
         self._last_step_at = now
