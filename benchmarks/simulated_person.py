@@ -1,0 +1,183 @@
+"""
+A person's minutes, simulated end to end: how long a person would teach until CAIR walks (BipedalWalker-v3, a
+deterministic evaluation above 100) or reaches 50% success (Robot Push Multi, reading B), at a given pace.
+
+    python benchmarks/simulated_person.py --env BipedalWalker-v3 --paces 25 10 --seeds 0 1 2 --max-minutes 30
+
+A live session as ``python -m sb3_cair.teach`` runs it (``HumanTeacher``, its credit window, toggle mode, the live
+settings: ``learning_starts`` 200 and the feedback horizon of the window), with the person a
+:class:`sb3_cair.human.simulated.SimulatedPerson`: it judges the frame on screen with the seeable rule
+(BipedalWalker-v3) or the goal-push rule (Robot Push Multi), reacts 0.3-0.8 s after seeing it, gets 10% of its
+judgements wrong, decides at most 3 times a second, and holds a value in toggle mode while its judgements agree.
+Time is simulated (``PersonClock``): the steps keep the pace exactly and the updates take none of it, i.e. a
+machine that keeps the pace with the entry's updates per step (RESULTS.md section 13 measures how far this one
+does). Every ``--eval-every`` steps (5,000, the long profile's schedule) the deterministic policy is evaluated on
+``--eval-episodes`` episodes; a run stops at the first evaluation that passes, or after ``--max-minutes`` of the
+person's time.
+
+Beside it, from the long profile's cells (same evaluation schedule, no person): SAC alone and CAIR with the paper's
+teacher on every step (no delay, no error), their steps to the same bar converted to minutes at each pace.
+Writes ``--out`` (JSON), one row per env, pace and seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+from _common import code_version, write_result
+
+HERE = Path(__file__).resolve().parent
+#: the rule the person judges with and the bar, by task
+TASKS = {
+    "BipedalWalker-v3": {"rule": "SeeableTeacher", "bar": ("return", 100.0), "long": "bw"},
+    "RobotPushMultiReach-v0": {"rule": "GoalPushTeacher", "bar": ("success", 0.5), "long": "rpmb"},
+}
+
+
+def evaluate(model: Any, env_id: str, episodes: int, seed: int) -> dict[str, float]:
+    """Mean return and success of the deterministic policy over seeded episodes."""
+    import gymnasium as gym
+
+    env = gym.make(env_id)
+    returns, successes = [], []
+    for episode in range(episodes):
+        obs, _ = env.reset(seed=10_000 * (seed + 1) + episode)
+        done, total, info = False, 0.0, {}
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+        successes.append(float(info.get("is_success", 0.0)))
+    env.close()
+    return {"return": float(np.mean(returns)), "success": float(np.mean(successes))}
+
+
+def run(env_id: str, pace: float, seed: int, max_minutes: float, eval_every: int, eval_episodes: int) -> dict[str, Any]:
+    import gymnasium as gym
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import sb3_cair.teachers as teachers
+    from sb3_cair import CAIR
+    from sb3_cair.human import FeedbackSource, HumanTeacher
+    from sb3_cair.human.simulated import PersonClock, SimulatedPerson
+    from sb3_cair.human.teacher import PERSON_WINDOW
+    from sb3_cair.teach import hyperparameters, live_settings
+
+    torch.set_num_threads(1)
+    task = TASKS[env_id]
+    clock = PersonClock()
+    source = FeedbackSource(steps_per_second=pace, clock=clock)
+    rule = getattr(teachers, task["rule"])(gym.make(env_id), key="judgement")
+    person = SimulatedPerson(rule, source, clock, seed=seed)
+    env = HumanTeacher(person, source, sleep=clock.sleep, encode=lambda frame: b"")
+    params = hyperparameters("cair", env_id, None, [])
+    params.pop("n_timesteps", None)
+    policy = params.pop("policy")
+    settings = live_settings("cair", params, set(), PERSON_WINDOW)
+    params.update(settings)
+    model = CAIR(policy, env, seed=seed, **params)
+    metric, bar = task["bar"]
+    evaluations: list[dict[str, Any]] = []
+    started = time.time()
+
+    class Evaluate(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps % eval_every == 0:
+                result = evaluate(model, env_id, eval_episodes, seed)
+                evaluations.append({"steps": self.num_timesteps, "minutes": clock.t / 60, **result,
+                                    "cpu_minutes": (time.time() - started) / 60})  # fmt: skip
+                print(env_id, pace, seed, evaluations[-1], flush=True)
+                if result[metric] >= bar:
+                    return False
+            return clock.t / 60 < max_minutes
+
+    model.learn(int(max_minutes * 60 * pace) + eval_every, callback=Evaluate())
+    passed = next((e for e in evaluations if e[metric] >= bar), None)
+    return {
+        "env_id": env_id,
+        "pace": pace,
+        "seed": seed,
+        "bar": f"deterministic evaluation {metric} >= {bar:g}",
+        "minutes_to_bar": passed["minutes"] if passed else None,
+        "steps_to_bar": passed["steps"] if passed else None,
+        "max_minutes": max_minutes,
+        "evaluations": evaluations,
+        "person": person.stats(),
+        "steps_with_feedback": env.feedback_given,
+        "steps": env.transitions,
+        "live_settings": {k: repr(v) for k, v in settings.items()},
+        "cpu_minutes": (time.time() - started) / 60,
+    }
+
+
+def long_profile_reference(env_id: str, paces: list[float]) -> dict[str, Any]:
+    """SAC and CAIR (the paper's teacher on every step) from the long profile's cells: steps to the bar, and the
+    minutes they are at each pace."""
+    task = TASKS[env_id]
+    metric, bar = task["bar"]
+    rows = {}
+    for row in ("sac", "cair-seeable" if env_id.startswith("Bipedal") else "cair-push"):
+        per_seed = {}
+        cells = HERE / "results" / "long" / task["long"] / row
+        for path in sorted(glob.glob(str(cells / "seed_*" / "logs/*/*/evaluations.npz"))):
+            with np.load(path) as data:
+                values = data["results"].mean(axis=1) if metric == "return" else data["successes"].mean(axis=1)
+                steps = data["timesteps"]
+            first = next((int(s) for s, v in zip(steps, values, strict=True) if v >= bar), None)
+            seed = Path(path).parts[-5]
+            per_seed[seed] = {
+                "steps_to_bar": first,
+                "last_evaluation_steps": int(steps[-1]),
+                "minutes_to_bar": {f"{p:g}": (first / p / 60 if first else None) for p in paces},
+            }
+        rows[row] = per_seed
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env", default="BipedalWalker-v3", choices=sorted(TASKS))
+    parser.add_argument("--paces", type=float, nargs="+", default=[25.0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--max-minutes", type=float, default=30.0, help="the person's minutes at most, per run")
+    parser.add_argument("--eval-every", type=int, default=5000)
+    parser.add_argument("--eval-episodes", type=int, default=5)
+    parser.add_argument("--out", default=None, help="default: benchmarks/results/simulated_person_<env>.json")
+    args = parser.parse_args(argv)
+    if any(seed in (6, 7, 8) for seed in args.seeds):
+        parser.error("seeds 6, 7 and 8 are reserved for the hand-over's confirmation")
+    out = args.out or str(HERE / "results" / f"simulated_person_{args.env}.json")
+    rows = []
+    for pace in args.paces:
+        for seed in args.seeds:
+            rows.append(run(args.env, pace, seed, args.max_minutes, args.eval_every, args.eval_episodes))
+    result = {
+        "command": f"python benchmarks/simulated_person.py --env {args.env} --paces {' '.join(f'{p:g}' for p in args.paces)} "
+        f"--seeds {' '.join(map(str, args.seeds))} --max-minutes {args.max_minutes:g} --eval-every {args.eval_every} "
+        f"--eval-episodes {args.eval_episodes}",
+        "code": code_version(),
+        "person": "SimulatedPerson defaults: reaction 0.3-0.8 s, 10% wrong, 3 decisions/s at most, toggle after 1 s agreeing",
+        "rows": rows,
+        "summary": [
+            {"pace": r["pace"], "seed": r["seed"], "minutes_to_bar": r["minutes_to_bar"], "steps_to_bar": r["steps_to_bar"]}
+            for r in rows
+        ],
+        "long_profile_reference": long_profile_reference(args.env, args.paces),
+    }
+    write_result(out, result, ["summary"])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
