@@ -209,3 +209,56 @@ def test_trust_follows_the_teachers_engagement():
             CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, engagement_window=bad)
     default = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL)
     assert default.engagement_window is None and default.policy.engagement_scale == 1.0
+
+
+@pytest.mark.parametrize("feedback, consistent", [(1, False), (-1, True)])
+def test_the_teachers_consistency_with_a_sure_critic(feedback, consistent):
+    # Env's critic (stubbed) is sure that Env's action 0.5 is best: every other action has a negative advantage far
+    # above the twin critics' spread. A teacher approving everything contradicts it on every transition; one
+    # disapproving everything agrees with it.
+    from types import SimpleNamespace
+
+    from sb3_cair.cair.teach import TeacherConsistency
+    from sb3_cair.common.buffers import FeedbackReplayBuffer
+
+    space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    buffer = FeedbackReplayBuffer(64, gym.spaces.Box(-1.0, 1.0, (3,), np.float32), space, n_envs=1)
+    model = SimpleNamespace(
+        teach_buffer=buffer,
+        _teach_schedule=SimpleNamespace(added=0),
+        _vec_normalize_env=None,
+        critic=lambda obs, actions: (-10 * (actions - 0.5).abs(), -10 * (actions - 0.5).abs() + 1e-4),
+        actor=lambda obs, deterministic=False: th.full((obs.shape[0], 1), 0.5),
+    )
+    consistency = TeacherConsistency(prior=20)
+    rng = np.random.default_rng(0)
+    for n in (30, 70, 100):  # more than the buffer holds between two looks: the newest 64 are judged
+        for _ in range(n):
+            action = rng.uniform(-1, 0.3, (1, 1)).astype(np.float32)  # never Env's own action
+            buffer.add(np.zeros((1, 3)), np.zeros((1, 3)), action, np.array([float(feedback)]), np.array([False]), [{}])
+            model._teach_schedule.added += 1
+        scale = consistency.update(model)
+    assert consistency.judged == 200 and consistency.counted == 30 + 64 + 64
+    if consistent:
+        assert consistency.consistency == 1.0 and scale == 1.0
+    else:  # C = 20 / (158 + 20) < 1/2: no trust left
+        assert consistency.consistency == pytest.approx(20 / 178) and scale == 0.0
+
+
+def test_consistency_in_cair_an_untrained_critic_counts_little_saved_and_refused(tmp_path):
+    model = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, learning_starts=50, batch_size=32,
+                 consistency_prior=20, seed=0)  # fmt: skip
+    model.learn(80)  # 30 steps of updates: the critic's advantages are within its twins' spread almost everywhere
+    consistency = model._consistency
+    assert consistency.judged == model._teach_schedule.added > 0 and consistency.counted < consistency.judged
+    assert model.policy.consistency_scale == consistency.scale >= 0.5
+    consistency.prior, consistency.agreed, consistency.counted = 1.0, 4, 7  # as if a sure critic had disagreed
+    model.policy.consistency_scale = consistency.scale  # C = 5/8: scale 1/4
+    model.save(tmp_path / "model")
+    loaded = CAIR.load(tmp_path / "model")
+    assert loaded.policy.consistency_scale == 0.25 and vars(loaded._consistency) == vars(consistency)
+    for bad in (0, -1.0, float("inf"), "many", True):
+        with pytest.raises(ValueError, match="consistency_prior"):
+            CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, consistency_prior=bad)
+    default = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL)
+    assert default.consistency_prior is None and default.policy.consistency_scale == 1.0

@@ -39,6 +39,7 @@ from sb3_cair.cair.policies import (
 )
 from sb3_cair.cair.teach import (
     EngagementTrust,
+    TeacherConsistency,
     TeachSchedule,
     check_options,
     setup_teach,
@@ -105,6 +106,11 @@ class CAIR(FeedbackCollector, SAC):
         the last ``w`` steps that carried feedback and ``r`` that share since the teacher first spoke, so that a
         teacher who stops gives control back to Env within about ``w`` steps, while one who keeps their own
         pace, however sparse, keeps the paper's blend
+    :param consistency_prior: ``None`` (the paper's, default) or a positive number ``n0``: the trust follows
+        Policy Shaping's consistency ``C`` of the teacher with Env's critic (not in the paper; Griffith et al.
+        2013): ``kappa`` is scaled by ``max(0, 2C - 1)``, with ``C`` the share of the feedback transitions where
+        Env's critic is sure of its advantage's sign that agree with it, starting at 1 with ``n0`` virtual
+        agreeing ones (see :class:`~sb3_cair.cair.teach.TeacherConsistency`)
     :param teach_learning_rate: Teach learner's learning rate (float or schedule)
     :param teach_buffer_size: size of the Teach learner's replay buffer (feedback transitions only)
     :param teach_gamma: the Teach learner's discount factor
@@ -174,6 +180,7 @@ class CAIR(FeedbackCollector, SAC):
         trust: str = "kl",
         trust_filter: str | None = None,
         engagement_window: int | None = None,
+        consistency_prior: float | None = None,
         teach_learning_rate: float | Schedule = 1e-3,
         teach_buffer_size: int = 100_000,
         teach_gamma: float = 0.99,
@@ -199,7 +206,7 @@ class CAIR(FeedbackCollector, SAC):
         for name, value in blend.items():
             policy_kwargs[name] = BLEND_SETTINGS[name][1](value)
         teach_bc_coef, teach_updates_per_feedback = check_options(
-            teach_bc_coef, teach_updates_per_feedback, teach_buffer_size, teach_gamma, engagement_window
+            teach_bc_coef, teach_updates_per_feedback, teach_buffer_size, teach_gamma, engagement_window, consistency_prior
         )
         self._init_feedback(feedback_key, feedback_horizon)  # checked before SB3 builds anything
 
@@ -242,6 +249,8 @@ class CAIR(FeedbackCollector, SAC):
         self._teach_schedule = TeachSchedule(teach_updates_per_feedback)
         self.engagement_window = None if engagement_window is None else int(engagement_window)
         self._engagement = None if engagement_window is None else EngagementTrust(int(engagement_window))
+        self.consistency_prior = None if consistency_prior is None else float(consistency_prior)
+        self._consistency = None if consistency_prior is None else TeacherConsistency(float(consistency_prior))
         self.teach_buffer = None  # type: ignore[assignment]
         self.teach_log_ent_coef: th.Tensor | None = None
         self.teach_ent_coef_optimizer: th.optim.Adam | None = None
@@ -345,6 +354,9 @@ class CAIR(FeedbackCollector, SAC):
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         # Env learner: SAC's update on the Env buffer (environment reward).
         super().train(gradient_steps, batch_size)
+        if self._consistency is not None:  # the teacher's consistency with Env's critic after its update
+            self.policy.consistency_scale = self._consistency.update(self)
+            self.logger.record("train/teacher_consistency", self._consistency.consistency)
         # Teach learner: the same update on the feedback buffer, once it holds a batch.
         if self.teach_buffer.size() < batch_size:
             return

@@ -168,6 +168,8 @@ class CAIRPolicy(SACPolicy):
         self.last_trust: th.Tensor | None = None
         #: A factor in [0, 1] on every state's trust, set by the algorithm (CAIR's ``engagement_window``); 1: none.
         self.engagement_scale = 1.0
+        #: The same from the teacher's consistency with Env's critic (CAIR's ``consistency_prior``); 1: none.
+        self.consistency_scale = 1.0
         super().__init__(*args, **kwargs)
 
     @property
@@ -254,8 +256,9 @@ class CAIRPolicy(SACPolicy):
             mean_teach = self._q_filtered(observation, mean_env, mean_teach)
         elif self._trust_filter == "soft_q":
             scale = self._soft_q_scale(observation, mean_env, mean_teach)
-        if self.engagement_scale != 1.0:
-            scale = self.engagement_scale if scale is None else scale * self.engagement_scale
+        factor = self.engagement_scale * self.consistency_scale
+        if factor != 1.0:
+            scale = factor if scale is None else scale * factor
         mean, delta = cair_blend(mean_env, std_env, mean_teach, self._kappa, self._trust, trust_scale=scale)
         return self.actor.action_dist.proba_distribution(mean, log_std, **kwargs), delta
 

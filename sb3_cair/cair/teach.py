@@ -8,6 +8,7 @@ CAIR's Teach learner, apart from the algorithm that holds it:
 - ``TeachSchedule``: how many gradient steps Teach does per update (``teach_updates_per_feedback``);
 - ``train_towards_approved``: the optional term that pulls Teach's actor towards the approved actions;
 - ``EngagementTrust``: the optional factor that makes the trust follow the teacher's engagement;
+- ``TeacherConsistency``: the optional factor from Policy Shaping's consistency of the teacher with Env's critic;
 - ``check_options``: the checks of CAIR's own constructor arguments, before SB3 builds anything.
 """
 
@@ -111,6 +112,9 @@ def setup_teach(model: CAIR) -> None:
     model.teach_log_ent_coef, model.teach_ent_coef_optimizer, model.teach_ent_coef_tensor = entropy_coefficient(
         model.teach_ent_coef, model.device, model.teach_lr_schedule(1)
     )
+    # the trust's factors as they were (a loaded model acts as the saved one did)
+    model.policy.engagement_scale = model._engagement.factor if model._engagement is not None else 1.0
+    model.policy.consistency_scale = model._consistency.scale if model._consistency is not None else 1.0
     if model.teach_buffer is None:
         buffer_class = buffer_class_for(model.observation_space, FeedbackReplayBuffer, DictFeedbackReplayBuffer)
         model.teach_buffer = buffer_class(
@@ -212,13 +216,68 @@ class EngagementTrust:
                     self.recent_spoken -= int(self.recent[0])
                 self.recent.append(flag)
                 self.recent_spoken += int(flag)
+        return self.factor
+
+    @property
+    def factor(self) -> float:
         if self.steps == 0:
             return 1.0
         return min(1.0, self.recent_spoken / len(self.recent) / (self.spoken / self.steps))
 
 
+class TeacherConsistency:
+    """
+    Policy Shaping's consistency C (Griffith et al. 2013), estimated online (``consistency_prior``): how often the
+    teacher's feedback agrees with the sign of Env's advantage ``A = Q_env(s, a) - Q_env(s, pi_env(s))`` on the
+    same transitions. Each feedback transition is judged once, by Env's critic of the update after it arrived, and
+    counted only where the critic is sure of the sign (``|A|`` above its twin critics' spread there), so that an
+    untrained critic counts nothing. ``C = (agreed + prior) / (counted + prior)``: it starts at 1 (``prior``
+    virtual agreeing transitions) and falls as a sure critic disagrees. The trust is scaled by ``max(0, 2C - 1)``:
+    a teacher that agrees with Env no more often than chance (``C = 1/2``) gets none.
+    """
+
+    def __init__(self, prior: float) -> None:
+        self.prior = float(prior)
+        self.judged = 0  # feedback transitions judged so far (the Teach schedule's count when last looked)
+        self.counted = 0
+        self.agreed = 0
+
+    @property
+    def consistency(self) -> float:
+        return (self.agreed + self.prior) / (self.counted + self.prior)
+
+    @property
+    def scale(self) -> float:
+        return max(0.0, 2.0 * self.consistency - 1.0)
+
+    def update(self, model: CAIR) -> float:
+        """Judge the feedback transitions stored since the last call; the trust's factor after them."""
+        buffer = model.teach_buffer
+        new = min(model._teach_schedule.added - self.judged, buffer.size())
+        self.judged = model._teach_schedule.added
+        if new <= 0:
+            return self.scale
+        indices = (buffer.pos - 1 - np.arange(new)) % buffer.buffer_size
+        data = buffer._get_samples(indices, env=model._vec_normalize_env)
+        with th.no_grad():
+            q = th.cat(model.critic(data.observations, data.actions), dim=1)
+            q_env = th.cat(model.critic(data.observations, model.actor(data.observations, deterministic=True)), dim=1)
+            advantage = q.min(dim=1).values - q_env.min(dim=1).values
+            spread = 0.5 * ((q.max(dim=1).values - q.min(dim=1).values) + (q_env.max(dim=1).values - q_env.min(dim=1).values))
+            sure = advantage.abs() > spread
+            agree = th.sign(advantage) == th.sign(data.rewards.flatten())
+        self.counted += int(sure.sum())
+        self.agreed += int((sure & agree).sum())
+        return self.scale
+
+
 def check_options(
-    teach_bc_coef: Any, teach_updates_per_feedback: Any, teach_buffer_size: Any, teach_gamma: Any, engagement_window: Any
+    teach_bc_coef: Any,
+    teach_updates_per_feedback: Any,
+    teach_buffer_size: Any,
+    teach_gamma: Any,
+    engagement_window: Any,
+    consistency_prior: Any = None,
 ) -> tuple[float, float | None]:
     """Check CAIR's own arguments (each with what to pass instead); ``teach_bc_coef`` and
     ``teach_updates_per_feedback`` as numbers."""
@@ -247,5 +306,14 @@ def check_options(
     ):
         raise ValueError(
             f"engagement_window must be None (the paper's blend) or a positive number of steps, got {engagement_window!r}."
+        )
+    if consistency_prior is not None and (
+        isinstance(consistency_prior, bool)
+        or not isinstance(consistency_prior, (int, float, np.integer, np.floating))
+        or not 0 < consistency_prior < float("inf")
+    ):
+        raise ValueError(
+            "consistency_prior must be None (the paper's blend) or a positive number of virtual agreeing transitions "
+            f"(the teacher's consistency starts at 1 with this weight), got {consistency_prior!r}."
         )
     return teach_bc_coef, teach_updates_per_feedback
