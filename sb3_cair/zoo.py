@@ -258,9 +258,51 @@ def enjoy(argv: list[str] | None = None) -> None:
 
 
 def record_video(argv: list[str] | None = None) -> None:
-    """The zoo's ``record_video`` with the package's algorithms and tasks registered (headless: MUJOCO_GL=egl)."""
+    """
+    The zoo's ``record_video`` with the package's algorithms and tasks registered (headless: MUJOCO_GL=egl), and
+    one option of its own: ``--gif PATH`` also writes the video as an animated GIF (every second frame, at most
+    320 pixels wide), for a README or a slide.
+    """
+    import glob
     import runpy
+    import time
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    _register_to_act(argv)
+    args = list(sys.argv[1:] if argv is None else argv)
+    gif = None
+    if "--gif" in args:
+        at = args.index("--gif")
+        if at + 1 >= len(args) or args[at + 1].startswith("-"):
+            raise SystemExit("record_video: --gif takes the path of the GIF to write, e.g. --gif walker.gif")
+        gif = args[at + 1]
+        del args[at : at + 2]
+    started = time.time()
+    _register_to_act(args)
     runpy.run_module("rl_zoo3.record_video", run_name="__main__", alter_sys=False)
+    if gif is not None:
+        where = args[args.index("-o") + 1] if "-o" in args else args[args.index("-f") + 1] if "-f" in args else "."
+        videos = [p for p in glob.glob(os.path.join(where, "**", "*.mp4"), recursive=True) if os.path.getmtime(p) >= started]
+        if not videos:
+            raise SystemExit(f"record_video: no video was written under {where!r} to make {gif!r} from.")
+        video_to_gif(max(videos, key=os.path.getmtime), gif)
+        print(f"Saved {gif}")
+
+
+def video_to_gif(video: str, gif: str, every: int = 2, max_width: int = 320, fps: float | None = None) -> None:
+    """Write an mp4 as an animated GIF: every ``every``-th frame, at most ``max_width`` pixels wide, looping."""
+    import imageio
+    from PIL import Image
+
+    reader: Any = imageio.get_reader(video)
+    rate = fps or reader.get_meta_data().get("fps", 30)
+    frames = []
+    for index, frame in enumerate(reader):
+        if index % every == 0:
+            image = Image.fromarray(frame)
+            if image.width > max_width:
+                image = image.resize((max_width, round(image.height * max_width / image.width)), Image.Resampling.BILINEAR)
+            frames.append(image.convert("P", palette=Image.Palette.ADAPTIVE))
+    reader.close()
+    if not frames:
+        raise ValueError(f"{video!r} has no frames.")
+    frames[0].save(gif, save_all=True, append_images=frames[1:], duration=round(1000 * every / rate), loop=0)

@@ -97,6 +97,21 @@ def test_enjoy_saved_model(tmp_path):
 
 
 @pytest.mark.expensive
+def test_record_video_writes_a_gif_too(tmp_path):
+    from PIL import Image
+
+    train(tmp_path, "cair", "Pendulum-v1", "-params", "learning_starts:100", "batch_size:64")
+    run(["-m", "sb3_cair.record_video", "--algo", "cair", "--env", "Pendulum-v1", "-f", "logs", "-n", "40",
+         "-o", "videos", "--gif", "pendulum.gif"], tmp_path)  # fmt: skip
+    assert list((tmp_path / "videos").glob("*.mp4"))
+    with Image.open(tmp_path / "pendulum.gif") as gif:
+        assert gif.n_frames >= 15 and gif.width <= 320  # every second frame of the video, at most 320 wide
+    result = run(["-m", "sb3_cair.record_video", "--algo", "cair", "--env", "Pendulum-v1", "-f", "logs", "--gif"],
+                 tmp_path, check=False)  # fmt: skip
+    assert result.returncode != 0 and "--gif takes the path" in result.stderr
+
+
+@pytest.mark.expensive
 def test_trained_agent_continues_with_the_yaml_kappa(tmp_path):
     train(tmp_path, "cair", "Pendulum-v1", "-params", "learning_starts:100", "batch_size:64")
     first = tmp_path / "logs" / "cair" / "Pendulum-v1_1" / "Pendulum-v1.zip"
