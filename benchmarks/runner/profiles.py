@@ -125,6 +125,18 @@ READING_B_TAMER_ROWS = [
       for r in TAMER_ROWS if r.algo != "dqn"],
 ]  # fmt: skip
 
+# CAIR handing control to Env (issue 24), each mechanism alone on the shipped CAIR entry: the soft Q-filter,
+# Policy Shaping's consistency, HER relabelling for Env (the Dict variant, hyperparams/cair_her.yml) and n-step
+# returns for Env; on reading B (where CAIR learns) and on BipedalWalker-v3.
+HANDOVER_ROWS = [
+    Row("rpmb", "cair-push-softq", "cair", "RobotPushMultiReach-v0", "cair", ("trust_filter:'soft_q'",)),
+    Row("rpmb", "cair-push-consistency", "cair", "RobotPushMultiReach-v0", "cair", ("consistency_prior:100",)),
+    Row("rpmb", "cair-push-her", "cair", "RobotPushMultiReachGoal-v0", "cair_her"),
+    Row("rpmb", "cair-push-nstep3", "cair", "RobotPushMultiReach-v0", "cair", ("n_steps:3",)),
+    Row("bw", "cair-seeable-softq", "cair", "BipedalWalker-v3", "cair", ("trust_filter:'soft_q'",)),
+    Row("bw", "cair-seeable-consistency", "cair", "BipedalWalker-v3", "cair", ("consistency_prior:100",)),
+]
+
 # The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
 CONFIRM_ROWS = [
     *["bw/cair-seeable", "bw/sac", "bw/td3"],
@@ -224,6 +236,22 @@ PROFILES: dict[str, dict] = {
         "params": [],
         "folder": "long",
     },
+    # The hand-over's ablation on the tuning seeds (issue 24): reading B at the quick budget beside quick-reach's
+    # CAIR push and SAC cells (reused), and BipedalWalker-v3 at 100,000 steps beside the long profile's (reused).
+    "handover": {
+        "seeds": [0, 1, 2],
+        "rows": ["rpmb/cair-push", "rpmb/sac", *[f"{r.task}/{r.name}" for r in HANDOVER_ROWS if r.task == "rpmb"]],
+        "budgets": {"rpmb": Budget(20_000, 2_000, 10)},
+        "params": [],
+        "folder": "quick",
+    },
+    "handover-bw": {
+        "seeds": [0, 1, 2],
+        "rows": ["bw/cair-seeable", "bw/sac", *[f"{r.task}/{r.name}" for r in HANDOVER_ROWS if r.task == "bw"]],
+        "budgets": {"bw": Budget(100_000, 5_000, 5, 10_000)},
+        "params": [],
+        "folder": "long",
+    },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
         "seeds": list(range(10)),
@@ -238,5 +266,5 @@ PROFILES: dict[str, dict] = {
 KNOWN_ROWS = {
     f"{r.task}/{r.name}": r
     for r in [*ROWS, *PAPER_ROWS, *ABLATION_ROWS, *NOISE_ROWS, *TAMER_ROWS, *READING_B_ROWS, *READING_B_TAMER_ROWS,
-              GOALPUSH_A_ROW]
+              *HANDOVER_ROWS, GOALPUSH_A_ROW]
 }  # fmt: skip
