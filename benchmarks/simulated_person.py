@@ -15,8 +15,9 @@ does). Every ``--eval-every`` steps (5,000, the long profile's schedule) the det
 ``--eval-episodes`` episodes; a run stops at the first evaluation that passes, or after ``--max-minutes`` of the
 person's time.
 
-Beside it, from the long profile's cells (same evaluation schedule, no person): SAC alone and CAIR with the paper's
-teacher on every step (no delay, no error), their steps to the same bar converted to minutes at each pace.
+Beside it, from the long profile's cells (the quick one's where the long one has none; no person): SAC alone and
+CAIR with the paper's teacher on every step (no delay, no error), their steps to the same bar converted to minutes
+at each pace.
 Writes ``--out`` (JSON), one row per env, pace and seed.
 """
 
@@ -122,14 +123,17 @@ def run(env_id: str, pace: float, seed: int, max_minutes: float, eval_every: int
 
 
 def long_profile_reference(env_id: str, paces: list[float]) -> dict[str, Any]:
-    """SAC and CAIR (the paper's teacher on every step) from the long profile's cells: steps to the bar, and the
-    minutes they are at each pace."""
+    """SAC and CAIR (the paper's teacher on every step) from the long profile's cells (else the quick one's): steps to
+    the bar, and the minutes they are at each pace."""
     task = TASKS[env_id]
     metric, bar = task["bar"]
-    rows = {}
+    rows: dict[str, Any] = {}
     for row in ("sac", "cair-seeable" if env_id.startswith("Bipedal") else "cair-push"):
         per_seed = {}
         cells = HERE / "results" / "long" / task["long"] / row
+        if not cells.exists():  # not run at the long budget yet: the quick profile's cells (20,000 steps)
+            cells = HERE / "results" / "quick" / task["long"] / row
+        per_seed["profile"] = cells.parts[-3]
         for path in sorted(glob.glob(str(cells / "seed_*" / "logs/*/*/evaluations.npz"))):
             with np.load(path) as data:
                 values = data["results"].mean(axis=1) if metric == "return" else data["successes"].mean(axis=1)
