@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch as th
 
     import sb3_cair.envs  # noqa: F401
-    from sb3_cair.envs.robot_push_multi import RobotPushMultiExpert
+    from sb3_cair.envs.expert import RobotPushMultiExpert
 
     th.set_num_threads(1)
     rng = np.random.default_rng(args.seed)

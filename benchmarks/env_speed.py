@@ -21,7 +21,7 @@ import numpy as np
 from _common import write_result
 
 import sb3_cair
-from sb3_cair.envs.robot_push_multi import RobotPushMultiExpert
+from sb3_cair.envs.expert import RobotPushMultiExpert
 
 gym.register_envs(gymnasium_robotics)
 

@@ -26,7 +26,7 @@ from _common import code_version, write_result
 
 import sb3_cair  # noqa: F401  (registers the tasks)
 from sb3_cair.envs import BALL_INFO_KEYS, RobotPushMultiExpert
-from sb3_cair.envs.robot_push_multi import split_flat_observation
+from sb3_cair.envs.expert import split_flat_observation
 from sb3_cair.teachers import GoalPushTeacher, PushGoalTeacher, PushTeacher
 
 READINGS = {"A": "RobotPushMulti-v0", "B": "RobotPushMultiReach-v0"}

@@ -10,7 +10,8 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import sb3_cair  # noqa: F401  (registers the tasks)
 from sb3_cair import CAIR
-from sb3_cair.envs.robot_push_multi import GOAL_OFFSET, RobotPushMultiExpert, split_flat_observation
+from sb3_cair.envs.expert import RobotPushMultiExpert, split_flat_observation
+from sb3_cair.envs.robot_push_multi import GOAL_OFFSET
 from sb3_cair.teachers import CallableTeacher
 from tests.conftest import SMALL
 

@@ -37,10 +37,14 @@ def register_envs() -> None:
 
 def __getattr__(name: str) -> Any:
     # Lazy access to the MuJoCo task classes, so that `import sb3_cair` does not import MuJoCo.
-    if name in ("RobotPushMultiEnv", "RobotPushMultiGoalEnv", "RobotPushMultiExpert", "PushState", "BALL_INFO_KEYS"):
+    if name in ("RobotPushMultiEnv", "RobotPushMultiGoalEnv", "PushState", "BALL_INFO_KEYS"):
         from sb3_cair.envs import robot_push_multi
 
         return getattr(robot_push_multi, name)
+    if name in ("RobotPushMultiExpert", "split_flat_observation"):
+        from sb3_cair.envs import expert
+
+        return getattr(expert, name)
     if name in ("DiscreteDisplacements", "DiscreteRobotPushMultiExpert", "displacement_table"):
         from sb3_cair.envs import discrete
 
@@ -60,4 +64,5 @@ __all__ = [
     "RobotPushMultiGoalEnv",
     "displacement_table",
     "register_envs",
+    "split_flat_observation",
 ]

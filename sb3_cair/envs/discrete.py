@@ -103,7 +103,7 @@ def _find_discretizer(env: gym.Env) -> DiscreteDisplacements:
 
 class DiscreteRobotPushMultiExpert:
     """
-    The scripted expert (:class:`~sb3_cair.envs.robot_push_multi.RobotPushMultiExpert`) restricted to a discrete
+    The scripted expert (:class:`~sb3_cair.envs.expert.RobotPushMultiExpert`) restricted to a discrete
     table: in each state, the table entry nearest to the continuous expert's action. Its success rate bounds what
     a learner on that table can be expected to reach (``benchmarks/discrete_expert.py`` measures it).
 
@@ -112,7 +112,7 @@ class DiscreteRobotPushMultiExpert:
     """
 
     def __init__(self, env: gym.Env, **kwargs: Any):
-        from sb3_cair.envs.robot_push_multi import RobotPushMultiExpert
+        from sb3_cair.envs.expert import RobotPushMultiExpert
 
         self.discretizer = _find_discretizer(env)
         self.expert = RobotPushMultiExpert(**kwargs)

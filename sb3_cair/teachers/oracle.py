@@ -52,7 +52,7 @@ def _load_policy(path: str, algo: str | type[BaseAlgorithm] | None) -> Any:
 
 def _default_policy(env: gym.Env) -> Any:
     if callable(getattr(env.unwrapped, "push_state", None)) and isinstance(env.observation_space, gym.spaces.Box):
-        from sb3_cair.envs.robot_push_multi import RobotPushMultiExpert
+        from sb3_cair.envs.expert import RobotPushMultiExpert
 
         return RobotPushMultiExpert()
     raise ValueError(
