@@ -61,7 +61,7 @@ def test_the_learner_gives_way_while_the_actor_is_late():
     # A late actor (HumanTeacher.lagging) gets the interpreter: the learner makes no update until it catches up.
     model = CAIR("MlpPolicy", silent_ticker(), learning_starts=50, batch_size=16, policy_kwargs=TINY, seed=0)
     late = {"now": True}
-    learner = ConcurrentLearner(model, actor_late=lambda: late["now"])
+    learner = ConcurrentLearner(model, actor_late=lambda: late["now"], min_share=0.0)
 
     class CatchUp(BaseCallback):
         def _on_step(self) -> bool:
@@ -75,6 +75,23 @@ def test_the_learner_gives_way_while_the_actor_is_late():
     learner.learn(400, callback=CatchUp())
     stats = learner.stats()
     assert stats["gave_way"] > 0 and 0 < stats["updates"] <= 350
+
+
+def test_a_learner_that_gives_way_keeps_its_minimum_share():
+    # An actor late all the time (a machine too slow for the pace) still gets a learner: min_share of the updates.
+    model = CAIR("MlpPolicy", silent_ticker(), learning_starts=50, batch_size=16, policy_kwargs=TINY, seed=0)
+    learner = ConcurrentLearner(model, actor_late=lambda: True, min_share=0.2)
+
+    class Slow(BaseCallback):
+        def _on_step(self) -> bool:
+            time.sleep(0.003)
+            return True
+
+    learner.learn(450, callback=Slow())
+    stats = learner.stats()
+    assert stats["gave_way"] > 0 and 0.15 * 400 <= stats["updates"] <= 0.2 * 400 + 1
+    with pytest.raises(ValueError, match="min_share"):
+        ConcurrentLearner(model, min_share=1.5)
 
 
 def test_the_robot_waits_for_one_update_not_for_a_batch_of_them():

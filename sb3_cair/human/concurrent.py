@@ -89,7 +89,9 @@ class ConcurrentLearner:
     :param actor_late: a function that says whether the acting thread is behind its pace (e.g. a
         :class:`~sb3_cair.human.HumanTeacher`'s ``lagging``): while it is, the learner makes no update and lets
         the actor catch up (Python runs one thread's code at a time), so the robot keeps its pace and the updates
-        per step fall instead. ``None``: the learner never gives way.
+        per step fall instead, but never below ``min_share`` of ``updates_per_step`` (a machine too slow for the
+        pace still learns). ``None``: the learner never gives way.
+    :param min_share: the share of the asked updates per step the learner keeps while giving way, in [0, 1]
     """
 
     def __init__(
@@ -98,6 +100,7 @@ class ConcurrentLearner:
         updates_per_step: float | None = None,
         publish_every: float = 0.05,
         actor_late: Callable[[], bool] | None = None,
+        min_share: float = 0.1,
     ):
         if not isinstance(model, OffPolicyAlgorithm):
             raise ValueError(
@@ -111,7 +114,9 @@ class ConcurrentLearner:
         if isinstance(publish_every, bool) or not isinstance(publish_every, (int, float)) or not publish_every >= 0:
             raise ValueError(f"publish_every must be a non-negative number of seconds, got {publish_every!r}.")
         self.model, self.updates_per_step, self.publish_every = model, float(updates_per_step), float(publish_every)
-        self.actor_late = actor_late
+        if isinstance(min_share, bool) or not isinstance(min_share, (int, float)) or not 0.0 <= min_share <= 1.0:
+            raise ValueError(f"min_share must be a share in [0, 1] of the asked updates per step, got {min_share!r}.")
+        self.actor_late, self.min_share = actor_late, float(min_share)
         self.gave_way = 0  # times the learner waited for a late actor
         self.acting_policy: Any = None
         self.publications = 0
@@ -190,9 +195,10 @@ class ConcurrentLearner:
 
     # ------------------------------------------------------------------ the learner's side
 
-    def _owed(self) -> bool:
+    def _owed(self, share: float = 1.0) -> bool:
+        """Whether fewer updates were made than ``share`` of those asked for the steps since learning started."""
         start = self._counted_from
-        return start is not None and self.updates < self.updates_per_step * (self.model.num_timesteps - start)
+        return start is not None and self.updates < share * self.updates_per_step * (self.model.num_timesteps - start)
 
     def _learn(self) -> None:
         model = self.model
@@ -202,7 +208,7 @@ class ConcurrentLearner:
                     self._wake.wait(timeout=0.05)
                     self._wake.clear()
                     continue
-                if self.actor_late is not None and self.actor_late():
+                if self.actor_late is not None and self.actor_late() and not self._owed(self.min_share):
                     self.gave_way += 1
                     self._wake.wait(timeout=0.02)  # until the actor's next step (or a little while)
                     self._wake.clear()
