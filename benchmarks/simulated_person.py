@@ -63,9 +63,23 @@ def evaluate(model: Any, env_id: str, episodes: int, seed: int) -> dict[str, flo
     return {"return": float(np.mean(returns)), "success": float(np.mean(successes))}
 
 
-def run(env_id: str, pace: float, seed: int, max_minutes: float, eval_every: int, eval_episodes: int) -> dict[str, Any]:
+def sac_entry(env_id: str) -> str | None:
+    """The hyperparameter file of SAC's row in the profiles: the package's (Robot Push Multi) or the zoo's own."""
+    import rl_zoo3
+
+    from sb3_cair.zoo import resolve_conf_file
+
+    return resolve_conf_file("sac", env_id, None) or str(Path(rl_zoo3.__file__).parent / "hyperparams" / "sac.yml")
+
+
+def run(
+    env_id: str, pace: float, seed: int, max_minutes: float, eval_every: int, eval_episodes: int, algo: str = "cair"
+) -> dict[str, Any]:
+    """One session: CAIR taught by the simulated person, or (``algo="sac"``) SAC alone with the same live settings
+    for the same steps (no person: it hears no feedback; the pace only turns its steps into minutes)."""
     import gymnasium as gym
     import torch
+    from stable_baselines3 import SAC
     from stable_baselines3.common.callbacks import BaseCallback
 
     import sb3_cair.teachers as teachers
@@ -78,34 +92,44 @@ def run(env_id: str, pace: float, seed: int, max_minutes: float, eval_every: int
     torch.set_num_threads(1)
     task = TASKS[env_id]
     clock = PersonClock()
-    source = FeedbackSource(steps_per_second=pace, clock=clock)
-    rule = getattr(teachers, task["rule"])(gym.make(env_id), key="judgement")
-    person = SimulatedPerson(rule, source, clock, seed=seed)
-    env = HumanTeacher(person, source, sleep=clock.sleep, encode=lambda frame: b"")
-    params = hyperparameters("cair", env_id, None, [])
+    params = hyperparameters(algo, env_id, None if algo == "cair" else sac_entry(env_id), [])
     params.pop("n_timesteps", None)
     policy = params.pop("policy")
     settings = live_settings("cair", params, set(), PERSON_WINDOW)
+    if algo == "sac":  # a live session's learning_starts; SAC has no feedback to credit
+        settings = {k: v for k, v in settings.items() if k == "learning_starts"}
     params.update(settings)
-    model = CAIR(policy, env, seed=seed, **params)
+    person = env = None
+    if algo == "cair":
+        source = FeedbackSource(steps_per_second=pace, clock=clock)
+        rule = getattr(teachers, task["rule"])(gym.make(env_id), key="judgement")
+        person = SimulatedPerson(rule, source, clock, seed=seed)
+        env = HumanTeacher(person, source, sleep=clock.sleep, encode=lambda frame: b"")
+        model: Any = CAIR(policy, env, seed=seed, **params)
+    else:
+        model = SAC(policy, gym.make(env_id), seed=seed, **params)
     metric, bar = task["bar"]
     evaluations: list[dict[str, Any]] = []
     started = time.time()
+
+    def minutes(steps: int) -> float:  # the person's time (SAC's: its steps at the pace)
+        return clock.t / 60 if algo == "cair" else steps / pace / 60
 
     class Evaluate(BaseCallback):
         def _on_step(self) -> bool:
             if self.num_timesteps % eval_every == 0:
                 result = evaluate(model, env_id, eval_episodes, seed)
-                evaluations.append({"steps": self.num_timesteps, "minutes": clock.t / 60, **result,
+                evaluations.append({"steps": self.num_timesteps, "minutes": minutes(self.num_timesteps), **result,
                                     "cpu_minutes": (time.time() - started) / 60})  # fmt: skip
-                print(env_id, pace, seed, evaluations[-1], flush=True)
+                print(algo, env_id, pace, seed, evaluations[-1], flush=True)
                 if result[metric] >= bar:
                     return False
-            return clock.t / 60 < max_minutes
+            return minutes(self.num_timesteps) < max_minutes
 
     model.learn(int(max_minutes * 60 * pace) + eval_every, callback=Evaluate())
     passed = next((e for e in evaluations if e[metric] >= bar), None)
     return {
+        "algo": algo,
         "env_id": env_id,
         "pace": pace,
         "seed": seed,
@@ -114,9 +138,9 @@ def run(env_id: str, pace: float, seed: int, max_minutes: float, eval_every: int
         "steps_to_bar": passed["steps"] if passed else None,
         "max_minutes": max_minutes,
         "evaluations": evaluations,
-        "person": person.stats(),
-        "steps_with_feedback": env.feedback_given,
-        "steps": env.transitions,
+        "person": person.stats() if person is not None else None,
+        "steps_with_feedback": env.feedback_given if env is not None else 0,
+        "steps": int(model.num_timesteps),
         "live_settings": {k: repr(v) for k, v in settings.items()},
         "cpu_minutes": (time.time() - started) / 60,
     }
@@ -152,6 +176,8 @@ def long_profile_reference(env_id: str, paces: list[float]) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", default="BipedalWalker-v3", choices=sorted(TASKS))
+    parser.add_argument("--algo", default="cair", choices=("cair", "sac"),
+                        help="cair: taught by the simulated person; sac: SAC alone, same live settings and steps")  # fmt: skip
     parser.add_argument("--paces", type=float, nargs="+", default=[25.0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--max-minutes", type=float, default=30.0, help="the person's minutes at most, per run")
@@ -161,25 +187,34 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if any(seed in (6, 7, 8) for seed in args.seeds):
         parser.error("seeds 6, 7 and 8 are reserved for the hand-over's confirmation")
-    out = args.out or str(HERE / "results" / f"simulated_person_{args.env}.json")
-    rows = []
+    out = args.out or str(HERE / "results" / f"simulated_person_{args.env}_{args.algo}.json")
+    rows: list[dict[str, Any]] = []
+    code = code_version()
     for pace in args.paces:
         for seed in args.seeds:
-            rows.append(run(args.env, pace, seed, args.max_minutes, args.eval_every, args.eval_episodes))
-    result = {
-        "command": f"python benchmarks/simulated_person.py --env {args.env} --paces {' '.join(f'{p:g}' for p in args.paces)} "
-        f"--seeds {' '.join(map(str, args.seeds))} --max-minutes {args.max_minutes:g} --eval-every {args.eval_every} "
-        f"--eval-episodes {args.eval_episodes}",
-        "code": code_version(),
-        "person": "SimulatedPerson defaults: reaction 0.3-0.8 s, 10% wrong, 3 decisions/s at most, toggle after 1 s agreeing",
-        "rows": rows,
-        "summary": [
-            {"pace": r["pace"], "seed": r["seed"], "minutes_to_bar": r["minutes_to_bar"], "steps_to_bar": r["steps_to_bar"]}
-            for r in rows
-        ],
-        "long_profile_reference": long_profile_reference(args.env, args.paces),
-    }
-    write_result(out, result, ["summary"])
+            rows.append(run(args.env, pace, seed, args.max_minutes, args.eval_every, args.eval_episodes, args.algo))
+            result = {  # written after every run, so that a sitting cut short keeps the runs it finished
+                "command": f"python benchmarks/simulated_person.py --env {args.env} --algo {args.algo} "
+                f"--paces {' '.join(f'{p:g}' for p in args.paces)} --seeds {' '.join(map(str, args.seeds))} "
+                f"--max-minutes {args.max_minutes:g} --eval-every {args.eval_every} --eval-episodes {args.eval_episodes}",
+                "code": code,
+                "person": "SimulatedPerson defaults: reaction 0.3-0.8 s, 10% wrong, 3 decisions/s at most, toggle after "
+                "1 s agreeing"
+                if args.algo == "cair"
+                else None,
+                "rows": rows,
+                "summary": [
+                    {
+                        "pace": r["pace"],
+                        "seed": r["seed"],
+                        "minutes_to_bar": r["minutes_to_bar"],
+                        "steps_to_bar": r["steps_to_bar"],
+                    }
+                    for r in rows
+                ],
+                "long_profile_reference": long_profile_reference(args.env, args.paces),
+            }
+            write_result(out, result, ["summary"])
     return 0
 
 
