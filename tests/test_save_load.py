@@ -2,6 +2,7 @@
 
 import pickle
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -263,3 +264,24 @@ def test_files_of_the_wrong_kind_say_what_they_are(tmp_path):
     with pytest.raises(ValueError, match="not a pickle"):
         model.load_replay_buffer(tmp_path / "notes.txt")
     assert model.replay_buffer is before  # nothing lost
+
+
+def test_a_model_saved_by_the_previous_version_goes_on_where_it_was():
+    # tests/data/cair_0_1_engagement.zip: saved by sb3-cair 0.1 at commit b0eeb63 (Pendulum-v1, a teacher speaking
+    # on every third step, engagement_window=20, teach_updates_per_feedback=0.5, 120 steps), which kept Teach's
+    # schedule and the engagement factor's counts in attributes of the model.
+    from pathlib import Path
+
+    from sb3_cair.teachers import CallableTeacher
+
+    saved = Path(__file__).parent / "data" / "cair_0_1_engagement.zip"
+    env = CallableTeacher(gym.make("Pendulum-v1"), lambda o, a, r, no, t, i: 1)
+    model = CAIR.load(saved, env=env)
+    assert vars(model._teach_schedule) == {"per_feedback": 0.5, "added": 40, "added_at_update": 40, "credit": 0.0}
+    engagement = model._engagement
+    assert engagement is not None and (engagement.steps, engagement.spoken, engagement.recent_spoken) == (118, 40, 7)
+    assert list(engagement.recent) == [i % 3 == 1 for i in range(20)] and engagement.recent.maxlen == 20
+    assert model.policy.engagement_scale == engagement.factor == 1.0
+    assert not any(name.startswith(("_teach_added", "_teach_update_credit", "_engagement_")) for name in vars(model))
+    model.learn(30, reset_num_timesteps=False)  # and it trains on
+    assert model._teach_schedule.added == 70 and engagement.steps == 148

@@ -42,6 +42,7 @@ from sb3_cair.cair.teach import (
     TeacherConsistency,
     TeachSchedule,
     check_options,
+    migrate_saved_state,
     setup_teach,
     teach_learner,
     train_towards_approved,
@@ -436,6 +437,7 @@ class CAIR(FeedbackCollector, SAC):
         )
         for name in BLEND_SETTINGS:  # written by older versions, which let these keywords into the instance dict
             model.__dict__.pop(name, None)
+        migrate_saved_state(model)
         for name, value in blend.items():
             setattr(model.policy, BLEND_SETTINGS[name][0], value)
         model._sync_blend_settings()

@@ -271,6 +271,32 @@ class TeacherConsistency:
         return self.scale
 
 
+#: How sb3-cair 0.1 (before TeachSchedule and EngagementTrust) saved their state: the model's attribute -> the
+#: object's attribute it became.
+_LEGACY_SCHEDULE = {"_teach_added": "added", "_teach_added_at_update": "added_at_update", "_teach_update_credit": "credit"}
+_LEGACY_ENGAGEMENT = {"_engagement_recent": "recent", "_engagement_recent_spoken": "recent_spoken",
+                      "_engagement_steps": "steps", "_engagement_spoken": "spoken"}  # fmt: skip
+
+
+def migrate_saved_state(model: CAIR) -> None:
+    """Move the state a model saved by an earlier version kept in attributes of its own into the objects that keep
+    it now, so that a loaded model goes on where it was (its schedule of Teach updates, its engagement factor)."""
+    if any(legacy in model.__dict__ for legacy in _LEGACY_SCHEDULE):
+        model._teach_schedule = TeachSchedule(model.teach_updates_per_feedback)
+        for legacy, kept in _LEGACY_SCHEDULE.items():
+            if legacy in model.__dict__:
+                setattr(model._teach_schedule, kept, model.__dict__.pop(legacy))
+    if any(legacy in model.__dict__ for legacy in _LEGACY_ENGAGEMENT):
+        state = {kept: model.__dict__.pop(legacy) for legacy, kept in _LEGACY_ENGAGEMENT.items() if legacy in model.__dict__}
+        if model.engagement_window is not None:
+            engagement = EngagementTrust(model.engagement_window)
+            engagement.recent.extend(state.get("recent", ()))
+            engagement.recent_spoken = int(state.get("recent_spoken", sum(engagement.recent)))
+            engagement.steps, engagement.spoken = int(state.get("steps", 0)), int(state.get("spoken", 0))
+            model._engagement = engagement
+            model.policy.engagement_scale = engagement.factor
+
+
 def check_options(
     teach_bc_coef: Any,
     teach_updates_per_feedback: Any,
