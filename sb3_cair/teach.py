@@ -178,13 +178,20 @@ def make_env(env_id: str, frame_size: int | None = None) -> Any:
     if size is not None:
         kwargs.update(width=size, height=size)
     try:
-        return gym.make(env_id, **kwargs)
+        env = gym.make(env_id, **kwargs)
     except TypeError as error:
         if frame_size is not None and ("width" in str(error) or "height" in str(error)):
             raise ValueError(
                 f"--frame-size: {env_id} does not take a frame size (its renderer has no width/height)."
             ) from None
         raise
+    simulation = getattr(getattr(env.unwrapped, "task", env.unwrapped), "model", None)
+    if env_id.startswith("RobotPushMulti") and simulation is not None:
+        # MuJoCo's offscreen multisampling (4 samples) is most of a frame's cost in software rendering: 31-39 ms
+        # against 8-16 ms without, at 320 px on this machine, for edges a little less smooth (read when the
+        # renderer is made, at the first frame).
+        simulation.vis.quality.offsamples = 0
+    return env
 
 
 def summary_figure(history: dict[str, list], path: Path) -> None:
