@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import optuna
@@ -284,3 +285,19 @@ def test_zoo_run_killed_and_resumed_from_its_checkpoint(tmp_path):
     assert model.replay_buffer.size() == 600
     np.testing.assert_array_equal(model.replay_buffer.observations[:k], saved.env.observations[:k])
     assert model.teach_buffer.size() > saved.teach.size()
+
+
+TRAINED = Path(__file__).resolve().parents[1] / "trained"
+
+
+@pytest.mark.expensive
+def test_the_shipped_walker_plays_and_records_right_after_install(tmp_path):
+    # trained/ is laid out as rl-zoo3's rl-trained-agents: the zoo's enjoy and record_video find it with -f.
+    result = run(["-m", "sb3_cair.enjoy", "--algo", "cair", "--env", "BipedalWalker-v3", "-f", str(TRAINED),
+                  "--no-render", "-n", "200"], tmp_path)  # fmt: skip
+    assert "BipedalWalker-v3_1" in result.stdout and "Loading" in result.stdout
+    run(["-m", "sb3_cair.record_video", "--algo", "cair", "--env", "BipedalWalker-v3", "-f", str(TRAINED), "-n", "30",
+         "-o", str(tmp_path / "videos")], tmp_path)  # fmt: skip
+    assert list((tmp_path / "videos").glob("*.mp4"))
+    model_file = TRAINED / "cair" / "BipedalWalker-v3_1" / "BipedalWalker-v3.zip"
+    assert model_file.stat().st_size < 8_000_000  # small enough to ship in the repository
