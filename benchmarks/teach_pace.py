@@ -34,7 +34,7 @@ def measure(env_id: str, pace: float, steps: int, learning_starts: int, learner:
     from sb3_cair.human import FeedbackSource, HumanTeacher
     from sb3_cair.human.concurrent import ConcurrentLearner, default_updates_per_step
     from sb3_cair.human.server import TeachingServer
-    from sb3_cair.teach import LIVE_FRAME_SIZE, hyperparameters, make_env
+    from sb3_cair.teach import hyperparameters, live_frame_size, make_env
 
     torch.set_num_threads(1)
     params = hyperparameters("cair", env_id, None, [f"learning_starts:{learning_starts}"])
@@ -71,7 +71,7 @@ def measure(env_id: str, pace: float, steps: int, learning_starts: int, learner:
     stats = concurrent.stats() if concurrent is not None else None
     return {
         "env_id": env_id,
-        "frame_size": frame_size or LIVE_FRAME_SIZE.get(env_id.split("-v")[0], "the env's own"),
+        "frame_size": frame_size or live_frame_size(env_id) or "the env's own",
         "learner": learner,
         "pace_asked": pace,
         "steps": steps,

@@ -38,7 +38,7 @@ ALGOS = ("cair", "dqn_tamer", "deep_tamer")
 #: ``learning_starts`` of a live session unless ``-params`` sets it: 200 steps are 20 s at 10 steps/s, so the first
 #: presses change what the person sees within about a minute (the shipped entries' 1,000 are 100 s).
 LIVE_LEARNING_STARTS = 200
-#: Frame sizes (pixels, square) a live session renders at, by task (without the version): Robot Push Multi's frames
+#: Frame sizes (pixels, square) a live session renders at, by the start of the task's env ids: Robot Push Multi's frames
 #: cost most of a step (MuJoCo's software rendering here: 35 ms at 480 pixels, 23 ms at 320), which the pace must hold.
 LIVE_FRAME_SIZE = {"RobotPushMulti": 320}
 #: What the page says the task is and what the person teaches, by env id prefix.
@@ -164,6 +164,11 @@ def live_settings(algo: str, params: dict[str, Any], overridden: set[str], windo
     return settings
 
 
+def live_frame_size(env_id: str) -> int | None:
+    """:data:`LIVE_FRAME_SIZE`'s size for ``env_id`` (every id of the task: both readings, Goal, Discrete), or None."""
+    return next((size for task, size in LIVE_FRAME_SIZE.items() if env_id.startswith(task)), None)
+
+
 def make_env(env_id: str, frame_size: int | None = None) -> Any:
     """The env a person watches: rendering ``rgb_array`` frames (Robot Push Multi from the top, ``frame_size``
     pixels square if given, else :data:`LIVE_FRAME_SIZE`'s or the env's own)."""
@@ -174,7 +179,7 @@ def make_env(env_id: str, frame_size: int | None = None) -> Any:
     kwargs: dict[str, Any] = {"render_mode": "rgb_array"}
     if env_id.startswith("RobotPushMulti"):
         kwargs["view"] = "top"  # the arm never hides the ball or the goals
-    size = frame_size if frame_size is not None else LIVE_FRAME_SIZE.get(env_id.split("-v")[0])
+    size = frame_size if frame_size is not None else live_frame_size(env_id)
     if size is not None:
         kwargs.update(width=size, height=size)
     try:

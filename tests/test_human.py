@@ -461,6 +461,14 @@ def test_teach_command_trains_live_and_saves_model_session_and_summary(tmp_path)
     assert model.num_timesteps == 120
 
 
+def test_live_sessions_render_every_robot_push_multi_id_small_and_other_envs_as_they_are():
+    from sb3_cair.teach import live_frame_size
+
+    for env_id in ("RobotPushMulti-v0", "RobotPushMultiReach-v0", "RobotPushMultiReachDiscrete-v0"):
+        assert live_frame_size(env_id) == 320
+    assert live_frame_size("BipedalWalker-v3") is None
+
+
 def test_teach_refuses_a_remote_host_in_one_line_before_anything_is_written(tmp_path):
     import subprocess
     import sys
