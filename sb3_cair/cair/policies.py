@@ -48,6 +48,23 @@ def validate_trust_filter(trust_filter: Any) -> str | None:
     return trust_filter
 
 
+def twin_advantage(
+    critic: ContinuousCritic, observation: PyTorchObs, action: th.Tensor, reference: th.Tensor
+) -> tuple[th.Tensor, th.Tensor]:
+    """
+    How a twin critic rates ``action`` against ``reference`` in each state, and how sure it is: the advantage
+    ``min Q(s, action) - min Q(s, reference)`` and the twins' mean spread at the two actions (``max Q - min Q``),
+    each of shape (batch, 1), without gradients. The soft Q-filter and the teacher's consistency both read them.
+    """
+    with th.no_grad():
+        q = th.cat(critic(observation, action), dim=1)
+        q_reference = th.cat(critic(observation, reference), dim=1)
+        advantage = q.min(dim=1, keepdim=True).values - q_reference.min(dim=1, keepdim=True).values
+        spread = q.max(dim=1, keepdim=True).values - q.min(dim=1, keepdim=True).values
+        spread_reference = q_reference.max(dim=1, keepdim=True).values - q_reference.min(dim=1, keepdim=True).values
+        return advantage, 0.5 * (spread_reference + spread)
+
+
 #: The blend's settings, kept by the policy: CAIR's argument name -> (the policy's attribute, its validator).
 #: ``CAIR.load`` applies them to the policy instead of SB3's attribute update; ``save`` writes the policy's values.
 BLEND_SETTINGS = {
@@ -264,14 +281,8 @@ class CAIRPolicy(SACPolicy):
 
     def _soft_q_scale(self, observation: PyTorchObs, mean_env: th.Tensor, mean_teach: th.Tensor) -> th.Tensor:
         """Per state, ``min(1, 2 sigmoid((Q(s, a_teach) - Q(s, a_env)) / tau))`` (see the class docstring)."""
-        with th.no_grad():
-            q_env = th.cat(self.critic(observation, th.tanh(mean_env)), dim=1)
-            q_teach = th.cat(self.critic(observation, th.tanh(mean_teach)), dim=1)
-            advantage = q_teach.min(dim=1, keepdim=True).values - q_env.min(dim=1, keepdim=True).values
-            spread = q_env.max(dim=1, keepdim=True).values - q_env.min(dim=1, keepdim=True).values
-            spread_teach = q_teach.max(dim=1, keepdim=True).values - q_teach.min(dim=1, keepdim=True).values
-            tau = (0.5 * (spread + spread_teach)).clamp_min(1e-6)
-            return th.clamp(2.0 * th.sigmoid(advantage / tau), max=1.0)
+        advantage, spread = twin_advantage(self.critic, observation, th.tanh(mean_teach), th.tanh(mean_env))
+        return th.clamp(2.0 * th.sigmoid(advantage / spread.clamp_min(1e-6)), max=1.0)
 
     def _q_filtered(self, observation: PyTorchObs, mean_env: th.Tensor, mean_teach: th.Tensor) -> th.Tensor:
         """Teach's mean where Env's critic rates Teach's action at least as high as Env's, else Env's (trust 0)."""

@@ -24,6 +24,7 @@ import torch as th
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, update_learning_rate
 
+from sb3_cair.cair.policies import twin_advantage
 from sb3_cair.common.buffers import DictFeedbackReplayBuffer, FeedbackReplayBuffer
 from sb3_cair.common.collect import buffer_class_for
 
@@ -260,12 +261,11 @@ class TeacherConsistency:
         indices = (buffer.pos - 1 - np.arange(new)) % buffer.buffer_size
         data = buffer._get_samples(indices, env=model._vec_normalize_env)
         with th.no_grad():
-            q = th.cat(model.critic(data.observations, data.actions), dim=1)
-            q_env = th.cat(model.critic(data.observations, model.actor(data.observations, deterministic=True)), dim=1)
-            advantage = q.min(dim=1).values - q_env.min(dim=1).values
-            spread = 0.5 * ((q.max(dim=1).values - q.min(dim=1).values) + (q_env.max(dim=1).values - q_env.min(dim=1).values))
-            sure = advantage.abs() > spread
-            agree = th.sign(advantage) == th.sign(data.rewards.flatten())
+            env_action = model.actor(data.observations, deterministic=True)
+        advantage, spread = twin_advantage(model.critic, data.observations, data.actions, env_action)
+        advantage, spread = advantage.flatten(), spread.flatten()
+        sure = advantage.abs() > spread
+        agree = th.sign(advantage) == th.sign(data.rewards.flatten())
         self.counted += int(sure.sum())
         self.agreed += int((sure & agree).sum())
         return self.scale
