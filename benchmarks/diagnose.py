@@ -85,12 +85,12 @@ def rollouts(
     """
     push_state = getattr(env.unwrapped, "push_state", None)
     steps = approved = spoken = contact = 0
-    successes, reached, returns = [], [], []
+    successes, reached, returns, lengths = [], [], [], []
     ball: dict[str, list[float]] = {"ball_off_table": [], "steps_at_goal": []}  # what the task's info says at the end
     deltas, means_env, means_teach = [], [], []
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
-        done, total, ever_at_goal, info = False, 0.0, False, {}
+        done, total, ever_at_goal, info, started = False, 0.0, False, {}, steps
         while not done:
             if model is not None:
                 mean_env, mean_teach, delta = learner_means(model, normalize(obs) if normalize else obs)
@@ -113,11 +113,14 @@ def rollouts(
             values.append(float(info.get(key, np.nan)))
         reached.append(float(ever_at_goal))
         returns.append(total)
+        lengths.append(steps - started)
     result: dict[str, Any] = {
         "episodes": episodes,
         "steps": steps,
         "success_end": float(np.mean(successes)),
         "return_mean": float(np.mean(returns)),
+        "returns": returns,
+        "lengths": lengths,
         "approved_frac": approved / steps,
         "feedback_frac": spoken / steps,
     }

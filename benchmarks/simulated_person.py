@@ -34,6 +34,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 from _common import code_version, write_result
+from diagnose import rollouts
 
 HERE = Path(__file__).resolve().parent
 #: the rule the person judges with and the bar, by task
@@ -44,23 +45,14 @@ TASKS = {
 
 
 def evaluate(model: Any, env_id: str, episodes: int, seed: int) -> dict[str, float]:
-    """Mean return and success of the deterministic policy over seeded episodes."""
+    """Mean return and success (0 where the task reports none) of the deterministic policy over episodes from reset
+    seeds ``10_000 * (seed + 1)``, ``+ 1``, ..."""
     import gymnasium as gym
 
     env = gym.make(env_id)
-    returns, successes = [], []
-    for episode in range(episodes):
-        obs, _ = env.reset(seed=10_000 * (seed + 1) + episode)
-        done, total, info = False, 0.0, {}
-        while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, reward, terminated, truncated, info = env.step(action)
-            total += float(reward)
-            done = terminated or truncated
-        returns.append(total)
-        successes.append(float(info.get("is_success", 0.0)))
+    done = rollouts(lambda obs: model.predict(obs, deterministic=True)[0], env, episodes, 10_000 * (seed + 1))
     env.close()
-    return {"return": float(np.mean(returns)), "success": float(np.mean(successes))}
+    return {"return": done["return_mean"], "success": float(np.nan_to_num(done["success_end"]))}
 
 
 def sac_entry(env_id: str) -> str | None:

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 from _common import code_version, write_result
+from diagnose import rollouts
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -36,16 +37,8 @@ def main(argv: list[str] | None = None) -> int:
     path = args.folder / args.algo / f"{args.env}_1" / f"{args.env}.zip"
     model = ALGORITHMS[args.algo].load(path, device="cpu", buffer_size=1)
     env = gym.make(args.env)
-    returns, lengths = [], []
-    for seed in range(args.episodes):
-        obs, _ = env.reset(seed=seed)
-        done, total, steps = False, 0.0, 0
-        while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, reward, terminated, truncated, _ = env.step(action)
-            total, steps, done = total + float(reward), steps + 1, terminated or truncated
-        returns.append(total)
-        lengths.append(steps)
+    done = rollouts(lambda obs: model.predict(obs, deterministic=True)[0], env, args.episodes, seed=0)
+    returns, lengths = done["returns"], done["lengths"]
     result = {
         "command": f"python benchmarks/trained_agent.py --algo {args.algo} --env {args.env} --episodes {args.episodes}",
         "code": code_version(),
