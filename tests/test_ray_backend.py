@@ -154,10 +154,18 @@ def test_smoke_profile_on_a_local_ray_cluster(tmp_path, ray_cluster):
             text = path.read_text()
             assert str(ROOT) not in text and sys.executable not in text and "sb3-cair-cells" not in text, path
 
-    # 4. The same report, but for wall-clock: the tables by steps are equal.
+    # 4. The same report, but for wall-clock: the tables' columns by steps are equal (a column whose header names
+    # wall-clock or cost, such as "success at SAC's wall-clock", depends on each machine's timing and is left out).
     def tables(results: Path) -> list[str]:
         report = run(["benchmarks/summarize.py", str(results / "smoke"), "--out", str(results / "report.md")])
-        return [line for line in report.splitlines() if line.startswith("| cair-push | 1 |") or line.startswith("| sac | 1 |")]
+        kept, lines = [], []
+        for line in report.splitlines():
+            cells = line.strip().strip("|").split("|")
+            if line.startswith("| row |"):
+                kept = [i for i, c in enumerate(cells) if not any(w in c for w in ("wall-clock", "minutes", "second", "CPU"))]
+            elif line.startswith("| cair-push | 1 |") or line.startswith("| sac | 1 |"):
+                lines.append("|".join(cells[i] for i in kept))
+        return lines
 
     assert tables(local) == tables(on_ray) and len(tables(local)) >= 2
 
