@@ -17,7 +17,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from summarize import BALL_KEYS, METRIC, RPM_TASKS, Run, chosen, group, load_runs
+from runs import BALL_KEYS, METRIC, RPM_TASKS, Run, chosen, group, load_runs
 
 
 def late_mean(run: Run, task: str) -> float:

@@ -21,77 +21,15 @@ import os
 import platform
 import sys
 import warnings
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from _common import code_version, cpu_name
-from runner.cell import monitor_timeline, run_folders
+from runs import BALL_KEYS, METRIC, RPM_TASKS, TASK_NAMES, Run, aligned, chosen, group, held_values, load_runs
 
 warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)  # rliable -> arch
 
-METRIC = {"rpm": ("success rate", "successes"), "rpmb": ("success rate", "successes"), "bw": ("evaluation return", "results")}
-TASK_NAMES = {
-    "rpm": "Robot Push Multi, reading A (RobotPushMulti-v0 / RobotPushMultiGoal-v0: success judged at the episode's end)",
-    "rpmb": "Robot Push Multi, reading B (RobotPushMultiReach-v0 / RobotPushMultiReachGoal-v0: the episode ends at a goal)",
-    "bw": "BipedalWalker-v3",
-}
-#: The Robot Push Multi tasks (both readings) and the scripted policies' results file's key for each.
-RPM_TASKS = {"rpm": "A", "rpmb": "B"}
-#: What the evaluations record of the ball (sb3_cair.envs.BALL_INFO_KEYS beyond is_success), as the report names it.
-BALL_KEYS = {"ever_at_goal": "ever at a goal", "ball_off_table": "ball off the table", "steps_at_goal": "steps at a goal"}
 SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
-
-
-@dataclass
-class Run:
-    task: str
-    row: str
-    seed: int
-    steps: np.ndarray  # evaluation points (env steps)
-    values: np.ndarray  # metric at each point (mean over evaluation episodes)
-    returns: np.ndarray  # mean evaluation return at each point
-    wall: np.ndarray  # training wall-clock at each point (s)
-    wall_total: float
-    command: list[str]
-    code: str  # the sb3-cair commit the cell ran ("not recorded" for cells from before run.py kept it)
-    finished: str
-    budget: int  # env steps the cell trained for
-    # Robot Push Multi: each BALL_KEYS value at each point (mean over episodes), where the cell's evaluations recorded it
-    ball: dict[str, np.ndarray] = field(default_factory=dict)
-    cost_total: float | None = None  # seconds of every sitting of the cell, the work a kill lost included
-
-
-def _wall_clock(cell: Path, steps: np.ndarray) -> np.ndarray:
-    """Training wall-clock (s) of the cell when it had taken ``steps``: the end of the episode during which it
-    reached each, from its training Monitor files (a resumed cell's sittings joined, as run.py joins them)."""
-    ends, times = (np.asarray(x) for x in monitor_timeline(cell))
-    index = np.searchsorted(ends, steps)  # the episode during which the run reached that step
-    return np.where(index < len(times), times[np.minimum(index, len(times) - 1)], np.nan)
-
-
-def load_runs(results: Path) -> list[Run]:
-    runs = []
-    for marker in sorted(results.glob("*/*/seed_*/cell.json")):
-        record = json.loads(marker.read_text())
-        if record.get("status") != "done":
-            continue
-        cell = marker.parent
-        evaluations = run_folders(cell)[-1] / "evaluations.npz"  # a resumed cell's last sitting has them all
-        data = np.load(evaluations)
-        task = record["row"]["task"]
-        key = METRIC[task][1]
-        values = data[key].mean(axis=1)
-        steps = data["timesteps"]
-        ball = {k: data[k].mean(axis=1) for k in BALL_KEYS if k in data}  # cells from before evaluations kept them: none
-        runs.append(
-            Run(task, record["row"]["name"], record["seed"], steps, values, data["results"].mean(axis=1),
-                _wall_clock(cell, steps), record["wall_seconds"], record["command"],
-                record.get("code", "not recorded"), record.get("finished", "?"),
-                record.get("budget", {}).get("steps", int(steps[-1])), ball,
-                sum(s["seconds"] or 0.0 for s in record.get("sittings", [])) or record["wall_seconds"])
-        )  # fmt: skip
-    return runs
 
 
 def bootstrap_curve(matrix: np.ndarray, reps: int = 5000) -> tuple[np.ndarray, np.ndarray]:
@@ -108,30 +46,6 @@ def bootstrap_curve(matrix: np.ndarray, reps: int = 5000) -> tuple[np.ndarray, n
     return point["x"], interval["x"]
 
 
-def chosen(run: Run, rows: list[str] | None) -> bool:
-    """Whether a run is one of ``rows`` (names, or task/name), or there is no choice."""
-    return rows is None or run.row in rows or f"{run.task}/{run.row}" in rows
-
-
-def group(runs: list[Run], task: str) -> dict[str, list[Run]]:
-    rows: dict[str, list[Run]] = {}
-    for run in runs:
-        if run.task == task:
-            rows.setdefault(run.row, []).append(run)
-    return rows
-
-
-def _common(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
-    n = min(len(r.steps) for r in runs)
-    return runs[0].steps[:n], np.stack([r.values[:n] for r in runs])
-
-
-def _held_values(run: Run, n: int, times: np.ndarray) -> np.ndarray:
-    """The run's metric at each of ``times`` (s): its last evaluation by then, NaN before the first."""
-    index = np.searchsorted(run.wall[:n], times, side="right") - 1
-    return np.where(index >= 0, run.values[np.maximum(index, 0)], np.nan)
-
-
 def plot_task(task: str, rows: dict[str, list[Run]], out: Path) -> list[str]:
     import matplotlib
 
@@ -143,13 +57,13 @@ def plot_task(task: str, rows: dict[str, list[Run]], out: Path) -> list[str]:
     for axis in ("steps", "wall-clock"):
         fig, ax = plt.subplots(figsize=(7, 4.5))
         for name, runs in sorted(rows.items()):
-            steps, matrix = _common(runs)
+            steps, matrix = aligned(runs)
             if axis == "steps":
                 x = steps
             else:  # a common time grid, up to the shortest run; each run holds its last evaluation
                 end = min(np.nanmax(r.wall[: len(steps)]) for r in runs)
                 x = np.linspace(0, end, 60)
-                matrix = np.stack([_held_values(r, len(steps), x) for r in runs])
+                matrix = np.stack([held_values(r, len(steps), x) for r in runs])
                 keep = ~np.isnan(matrix).any(axis=0)
                 x, matrix = x[keep], matrix[:, keep]
             mean, interval = bootstrap_curve(matrix)
@@ -182,14 +96,14 @@ def reference_time(rows: dict[str, list[Run]], reference: str = "sac") -> float 
     """
     if reference not in rows:
         return None
-    n = len(_common(rows[reference])[0])
+    n = len(aligned(rows[reference])[0])
     return float(min(np.nanmax(r.wall[:n]) for r in rows[reference]))
 
 
 def _at_time(runs: list[Run], seconds: float) -> str:
     """Each run's last evaluation by ``seconds`` of training wall-clock; mean and CI over runs."""
-    n = len(_common(runs)[0])
-    values = np.array([_held_values(r, n, np.array([seconds]))[0] for r in runs])
+    n = len(aligned(runs)[0])
+    values = np.array([held_values(r, n, np.array([seconds]))[0] for r in runs])
     return "-" if np.isnan(values).any() else _ci(values)
 
 
@@ -211,7 +125,7 @@ def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
         "|---|---|---|---|---|---|---|---|",
     ]
     for name, runs in sorted(rows.items()):
-        steps, matrix = _common(runs)
+        steps, matrix = aligned(runs)
         reached, minutes = [], []
         for run in runs:
             hit = np.nonzero(run.values[: len(steps)] >= 0.5)[0]
@@ -242,7 +156,7 @@ def table_ball(task: str, rows: dict[str, list[Run]]) -> list[str]:
         "|---|---|" + "---|" * (2 + 2 * len(BALL_KEYS)),
     ]
     for name, runs in sorted(rows.items()):
-        steps, matrix = _common(runs)
+        steps, matrix = aligned(runs)
         n = len(steps)
         recorded = all(key in run.ball for run in runs for key in BALL_KEYS)
         means = [_ci(np.array([r.ball[k][:n].mean() for r in runs])) if recorded else "-" for k in BALL_KEYS]
@@ -260,7 +174,7 @@ def table_ball(task: str, rows: dict[str, list[Run]]) -> list[str]:
 
 
 def table_bw(rows: dict[str, list[Run]]) -> list[str]:
-    any_steps = _common(next(iter(rows.values())))[0]
+    any_steps = aligned(next(iter(rows.values())))[0]
     # Half the budget and later: on BipedalWalker-v3 every row (zoo settings) starts learning at 10,000 steps,
     # so earlier evaluations compare untrained networks.
     checkpoints = sorted({int(np.argmin(np.abs(any_steps - any_steps[-1] * f))) for f in (0.5, 0.75, 1.0)})
@@ -273,7 +187,7 @@ def table_bw(rows: dict[str, list[Run]]) -> list[str]:
         "|---|---|" + "---|" * (len(checkpoints) + 2),
     ]
     for name, runs in sorted(rows.items()):
-        _, matrix = _common(runs)
+        _, matrix = aligned(runs)
         cells = " | ".join(_ci(matrix[:, i]) if i < matrix.shape[1] else "-" for i in checkpoints)
         early, later = matrix[:, :late].mean(axis=1), matrix[:, late:].mean(axis=1)
         lines.append(f"| {name} | {len(runs)} | {cells} | {_ci(early)} | {_ci(later)} |")
@@ -283,7 +197,7 @@ def table_bw(rows: dict[str, list[Run]]) -> list[str]:
 def seed_scores(task: str, runs: list[Run]) -> np.ndarray:
     """One score per seed, the one the tables headline: RPM success over all evaluations, BW return from half the
     budget on."""
-    steps, matrix = _common(runs)
+    steps, matrix = aligned(runs)
     if task in RPM_TASKS:
         return matrix.mean(axis=1)
     late = int(np.argmin(np.abs(steps - steps[-1] * 0.5)))

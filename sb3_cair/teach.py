@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_cair.human.server import check_remote
+from sb3_cair.human.guard import check_remote
 from sb3_cair.human.source import MAX_PACE
 from sb3_cair.human.teacher import PERSON_WINDOW
 

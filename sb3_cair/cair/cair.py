@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import io
 import pathlib
-from contextlib import AbstractContextManager
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -38,10 +37,12 @@ from sb3_cair.cair.policies import (
     validate_kappa,
 )
 from sb3_cair.cair.teach import (
+    TEACH_NOT_PICKLED,
     EngagementTrust,
     TeacherConsistency,
     TeachSchedule,
     check_options,
+    init_teach_state,
     migrate_saved_state,
     setup_teach,
     teach_learner,
@@ -103,29 +104,21 @@ class CAIR(FeedbackCollector, SAC):
         critic rates Teach's action at least as high as Env's own (a Q-filter), or ``"soft_q"``: scale the trust
         by how surely Env's twin critics rate Teach's action below Env's own; see ``CAIRPolicy``
     :param engagement_window: ``None`` (the paper's, default) or a number of steps ``w``: the trust follows the
-        teacher's engagement (not in the paper). It is scaled by ``min(1, r_w / r)``, with ``r_w`` the share of
-        the last ``w`` steps that carried feedback and ``r`` that share since the teacher first spoke, so that a
-        teacher who stops gives control back to Env within about ``w`` steps, while one who keeps their own
-        pace, however sparse, keeps the paper's blend
-    :param consistency_prior: ``None`` (the paper's, default) or a positive number ``n0``: the trust follows
-        Policy Shaping's consistency ``C`` of the teacher with Env's critic (not in the paper; Griffith et al.
-        2013): ``kappa`` is scaled by ``max(0, 2C - 1)``, with ``C`` the share of the feedback transitions where
-        Env's critic is sure of its advantage's sign that agree with it, starting at 1 with ``n0`` virtual
-        agreeing ones (see :class:`~sb3_cair.cair.teach.TeacherConsistency`)
+        teacher's engagement (not in the paper; :class:`~sb3_cair.cair.teach.EngagementTrust`), so that a teacher
+        who stops gives control back to Env within about ``w`` steps, while one who keeps their pace keeps it
+    :param consistency_prior: ``None`` (the paper's, default) or a number ``n0 > 0``: ``kappa`` is scaled by
+        ``max(0, 2C - 1)``, with ``C`` Policy Shaping's consistency of the teacher with Env's critic, starting at 1
+        with ``n0`` virtual agreeing transitions (not in the paper; :class:`~sb3_cair.cair.teach.TeacherConsistency`)
     :param teach_learning_rate: Teach learner's learning rate (float or schedule)
     :param teach_buffer_size: size of the Teach learner's replay buffer (feedback transitions only)
     :param teach_gamma: the Teach learner's discount factor
     :param teach_ent_coef: Teach learner's entropy coefficient (``'auto'``, ``'auto_0.1'`` or a float)
-    :param teach_bc_coef: weight of a term (not in the paper; 0 turns it off, the default) that pulls Teach's
-        deterministic action towards the actions the teacher approved: after each Teach gradient step, one more
-        step of Teach's actor on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over the approved
-        transitions (feedback +1) of a batch from Teach's buffer. The ``mean|Q_teach|`` factor (of that
-        batch, not differentiated, at least 1) puts the term on the scale of SAC's actor loss whatever
-        ``teach_gamma`` is, as TD3+BC does (its alpha 2.5 is ``teach_bc_coef`` 0.4)
+    :param teach_bc_coef: weight of a term (not in the paper; 0, the default, turns it off) that pulls Teach's
+        deterministic action towards the actions the teacher approved, on the scale of SAC's actor loss as in TD3+BC
+        (its alpha 2.5 is ``teach_bc_coef`` 0.4); see :func:`~sb3_cair.cair.teach.train_towards_approved`
     :param teach_updates_per_feedback: ``None`` (default, the paper's): Teach does as many gradient steps as
-        Env. A number ``r > 0``: Teach does ``r`` gradient steps per feedback transition stored since its last
-        update (fractions carried over), so that a teacher who speaks on a tenth of the steps costs a tenth of
-        Teach's updates; with feedback on every step, ``r = 1`` is the default schedule
+        Env. A number ``r > 0``: ``r`` gradient steps per feedback transition stored since its last update, so
+        that a teacher who speaks on a tenth of the steps costs a tenth of Teach's updates
     :param feedback_key: the ``info`` key the teacher writes its feedback under
     :param feedback_horizon: how many past transitions of each environment delayed feedback may still be
         credited to (``info["<feedback_key>_steps_ago"]``, see :mod:`sb3_cair.common.feedback`)
@@ -148,7 +141,22 @@ class CAIR(FeedbackCollector, SAC):
     }
     policy: CAIRPolicy
     teach_buffer: ReplayBuffer
-    # set up beside SAC's own by sb3_cair.cair.teach.setup_teach
+    # CAIR's own options and Teach's state (sb3_cair.cair.teach.init_teach_state), then beside SAC's own (setup_teach)
+    teach_learning_rate: float | Schedule
+    teach_buffer_size: int
+    teach_gamma: float
+    teach_ent_coef: str | float
+    teach_bc_coef: float
+    teach_updates_per_feedback: float | None
+    engagement_window: int | None
+    consistency_prior: float | None
+    teach_log_ent_coef: th.Tensor | None
+    teach_ent_coef_optimizer: th.optim.Adam | None
+    teach_ent_coef_tensor: th.Tensor | None
+    _teach_schedule: TeachSchedule
+    _teach_n_updates: int
+    _engagement: EngagementTrust | None
+    _consistency: TeacherConsistency | None
     teach_lr_schedule: Schedule
     teach_target_entropy: str | float
     teach_batch_norm_stats: list[th.Tensor]
@@ -206,9 +214,12 @@ class CAIR(FeedbackCollector, SAC):
         policy_kwargs = merge_policy_options("CAIR", policy_kwargs, blend)
         for name, value in blend.items():
             policy_kwargs[name] = BLEND_SETTINGS[name][1](value)
-        teach_bc_coef, teach_updates_per_feedback = check_options(
-            teach_bc_coef, teach_updates_per_feedback, teach_buffer_size, teach_gamma, engagement_window, consistency_prior
-        )
+        teach_options = check_options(
+            teach_learning_rate=teach_learning_rate, teach_buffer_size=teach_buffer_size, teach_gamma=teach_gamma,
+            teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef,
+            teach_updates_per_feedback=teach_updates_per_feedback, engagement_window=engagement_window,
+            consistency_prior=consistency_prior,
+        )  # fmt: skip
         self._init_feedback(feedback_key, feedback_horizon)  # checked before SB3 builds anything
 
         super().__init__(
@@ -241,22 +252,7 @@ class CAIR(FeedbackCollector, SAC):
             device=device,
             _init_setup_model=False,
         )
-        self.teach_learning_rate = teach_learning_rate
-        self.teach_buffer_size = int(teach_buffer_size)
-        self.teach_gamma = float(teach_gamma)
-        self.teach_ent_coef = teach_ent_coef
-        self.teach_bc_coef = teach_bc_coef
-        self.teach_updates_per_feedback = teach_updates_per_feedback
-        self._teach_schedule = TeachSchedule(teach_updates_per_feedback)
-        self.engagement_window = None if engagement_window is None else int(engagement_window)
-        self._engagement = None if engagement_window is None else EngagementTrust(int(engagement_window))
-        self.consistency_prior = None if consistency_prior is None else float(consistency_prior)
-        self._consistency = None if consistency_prior is None else TeacherConsistency(float(consistency_prior))
-        self.teach_buffer = None  # type: ignore[assignment]
-        self.teach_log_ent_coef: th.Tensor | None = None
-        self.teach_ent_coef_optimizer: th.optim.Adam | None = None
-        self.teach_ent_coef_tensor: th.Tensor | None = None
-        self._teach_n_updates = 0
+        init_teach_state(self, teach_options)  # Teach's options and state before its networks (setup_teach)
         self._reset_rollout_stats()
         if _init_setup_model:
             self._setup_model()
@@ -348,9 +344,10 @@ class CAIR(FeedbackCollector, SAC):
 
     # ------------------------------------------------------------------ training
 
-    def _teach_learner(self) -> AbstractContextManager[None]:
-        """Within this context, SAC's attributes are Teach's (and vice versa), and train/ logs are train/teach_."""
-        return teach_learner(self)
+    #: within this context, SAC's attributes are Teach's (and vice versa), and train/ logs are train/teach_
+    _teach_learner = teach_learner
+    #: Teach's actor steps on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over approved transitions
+    _train_teach_towards_approved = train_towards_approved
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         # Env learner: SAC's update on the Env buffer (environment reward).
@@ -361,61 +358,30 @@ class CAIR(FeedbackCollector, SAC):
         # Teach learner: the same update on the feedback buffer, once it holds a batch.
         if self.teach_buffer.size() < batch_size:
             return
-        teach_steps = self._teach_gradient_steps(gradient_steps)
+        teach_steps = self._teach_schedule.steps(gradient_steps)  # teach_updates_per_feedback, else Env's count
         if teach_steps > 0:
             with self._teach_learner():
                 super().train(teach_steps, batch_size)
             if self.teach_bc_coef > 0.0:
                 self._train_teach_towards_approved(teach_steps, batch_size)
 
-    def _teach_gradient_steps(self, gradient_steps: int) -> int:
-        """How many gradient steps Teach does now (``teach_updates_per_feedback``; else Env's count)."""
-        return self._teach_schedule.steps(gradient_steps)
-
-    def _train_teach_towards_approved(self, gradient_steps: int, batch_size: int) -> None:
-        """Teach's actor steps on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over approved transitions."""
-        train_towards_approved(self, gradient_steps, batch_size)
-
-    def learn(
-        self: SelfCAIR,
-        total_timesteps: int,
-        callback: MaybeCallback = None,
-        log_interval: int = 4,
-        tb_log_name: str = "CAIR",
-        reset_num_timesteps: bool = True,
-        progress_bar: bool = False,
-    ) -> SelfCAIR:
-        return super().learn(
-            total_timesteps=total_timesteps,
-            callback=callback,
-            log_interval=log_interval,
-            tb_log_name=tb_log_name,
-            reset_num_timesteps=reset_num_timesteps,
-            progress_bar=progress_bar,
-        )
+    def learn(self: SelfCAIR, total_timesteps: int, callback: MaybeCallback = None, log_interval: int = 4,
+              tb_log_name: str = "CAIR", reset_num_timesteps: bool = True, progress_bar: bool = False,
+              ) -> SelfCAIR:  # fmt: skip
+        return super().learn(total_timesteps, callback, log_interval, tb_log_name, reset_num_timesteps, progress_bar)
 
     # ------------------------------------------------------------------ saving
 
-    def save(
-        self,
-        path: str | pathlib.Path | io.BufferedIOBase,
-        exclude: Any = None,
-        include: Any = None,
-    ) -> None:
+    def save(self, path: str | pathlib.Path | io.BufferedIOBase, exclude: Any = None, include: Any = None) -> None:
         self._sync_blend_settings()
         super().save(path, exclude=exclude, include=include)
 
     @classmethod
     def load(  # type: ignore[override]
-        cls: type[SelfCAIR],
-        path: str | pathlib.Path | io.BufferedIOBase,
-        env: GymEnv | None = None,
-        device: th.device | str = "auto",
-        custom_objects: dict[str, Any] | None = None,
-        print_system_info: bool = False,
-        force_reset: bool = True,
-        **kwargs: Any,
-    ) -> SelfCAIR:
+        cls: type[SelfCAIR], path: str | pathlib.Path | io.BufferedIOBase, env: GymEnv | None = None,
+        device: th.device | str = "auto", custom_objects: dict[str, Any] | None = None, print_system_info: bool = False,
+        force_reset: bool = True, **kwargs: Any,
+    ) -> SelfCAIR:  # fmt: skip
         """
         Load a model saved by :meth:`save` (SB3's ``load``; the file is a zip archive holding a pickle:
         load only files you trust).
@@ -426,33 +392,13 @@ class CAIR(FeedbackCollector, SAC):
         """
         custom_objects = dict(custom_objects or {})
         blend = pop_blend_settings(custom_objects, kwargs)  # checked before anything is loaded
-        model = super().load(
-            path,
-            env=env,
-            device=device,
-            custom_objects=custom_objects,
-            print_system_info=print_system_info,
-            force_reset=force_reset,
-            **kwargs,
-        )
-        for name in BLEND_SETTINGS:  # written by older versions, which let these keywords into the instance dict
-            model.__dict__.pop(name, None)
-        migrate_saved_state(model)
-        for name, value in blend.items():
-            setattr(model.policy, BLEND_SETTINGS[name][0], value)
+        model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        migrate_saved_state(model, blend)
         model._sync_blend_settings()
         return model
 
     def _excluded_save_params(self) -> list[str]:
-        return [
-            *super()._excluded_save_params(),
-            "teach_actor",
-            "teach_critic",
-            "teach_critic_target",
-            "teach_buffer",
-            "teach_batch_norm_stats",
-            "teach_batch_norm_stats_target",
-        ]
+        return [*super()._excluded_save_params(), *TEACH_NOT_PICKLED]
 
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         state_dicts, variables = super()._get_torch_save_params()

@@ -9,7 +9,9 @@ CAIR's Teach learner, apart from the algorithm that holds it:
 - ``train_towards_approved``: the optional term that pulls Teach's actor towards the approved actions;
 - ``EngagementTrust``: the optional factor that makes the trust follow the teacher's engagement;
 - ``TeacherConsistency``: the optional factor from Policy Shaping's consistency of the teacher with Env's critic;
-- ``check_options``: the checks of CAIR's own constructor arguments, before SB3 builds anything.
+- ``check_options``: the checks of CAIR's own constructor arguments, before SB3 builds anything, and
+  ``init_teach_state``: those arguments and Teach's state on the model, before ``setup_teach``;
+- ``migrate_saved_state``: a loaded model's state from earlier versions, and the blend settings given to ``load``.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ import torch as th
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.utils import FloatSchedule, get_parameters_by_name, update_learning_rate
 
-from sb3_cair.cair.policies import twin_advantage
+from sb3_cair.cair.policies import BLEND_SETTINGS, twin_advantage
 from sb3_cair.common.buffers import DictFeedbackReplayBuffer, FeedbackReplayBuffer
 from sb3_cair.common.collect import buffer_class_for
 
@@ -174,7 +176,12 @@ class TeachSchedule:
 
 
 def train_towards_approved(model: CAIR, gradient_steps: int, batch_size: int) -> None:
-    """Teach's actor steps on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over approved transitions."""
+    """
+    ``teach_bc_coef``: after Teach's gradient steps, as many steps of Teach's actor on
+    ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over the approved transitions (feedback +1) of a batch
+    from Teach's buffer. The ``mean|Q_teach|`` factor (of that batch, not differentiated, at least 1) puts the term
+    on the scale of SAC's actor loss whatever ``teach_gamma`` is, as TD3+BC does.
+    """
     losses = []
     for _ in range(gradient_steps):
         data = model.teach_buffer.sample(batch_size, env=model._vec_normalize_env)
@@ -278,9 +285,14 @@ _LEGACY_ENGAGEMENT = {"_engagement_recent": "recent", "_engagement_recent_spoken
                       "_engagement_steps": "steps", "_engagement_spoken": "spoken"}  # fmt: skip
 
 
-def migrate_saved_state(model: CAIR) -> None:
-    """Move the state a model saved by an earlier version kept in attributes of its own into the objects that keep
-    it now, so that a loaded model goes on where it was (its schedule of Teach updates, its engagement factor)."""
+def migrate_saved_state(model: CAIR, blend: dict[str, Any]) -> None:
+    """
+    After loading: move the state a model saved by an earlier version kept in attributes of its own into the objects
+    that keep it now, so that a loaded model goes on where it was (its schedule of Teach updates, its engagement
+    factor); then apply the blend settings ``blend`` (checked by ``pop_blend_settings``) to its policy.
+    """
+    for name in BLEND_SETTINGS:  # written by older versions, which let these keywords into the instance dict
+        model.__dict__.pop(name, None)
     if any(legacy in model.__dict__ for legacy in _LEGACY_SCHEDULE):
         model._teach_schedule = TeachSchedule(model.teach_updates_per_feedback)
         for legacy, kept in _LEGACY_SCHEDULE.items():
@@ -295,18 +307,22 @@ def migrate_saved_state(model: CAIR) -> None:
             engagement.steps, engagement.spoken = int(state.get("steps", 0)), int(state.get("spoken", 0))
             model._engagement = engagement
             model.policy.engagement_scale = engagement.factor
+    for name, value in blend.items():
+        setattr(model.policy, BLEND_SETTINGS[name][0], value)
 
 
 def check_options(
-    teach_bc_coef: Any,
-    teach_updates_per_feedback: Any,
+    *,
+    teach_learning_rate: Any,
     teach_buffer_size: Any,
     teach_gamma: Any,
+    teach_ent_coef: Any,
+    teach_bc_coef: Any,
+    teach_updates_per_feedback: Any,
     engagement_window: Any,
-    consistency_prior: Any = None,
-) -> tuple[float, float | None]:
-    """Check CAIR's own arguments (each with what to pass instead); ``teach_bc_coef`` and
-    ``teach_updates_per_feedback`` as numbers."""
+    consistency_prior: Any,
+) -> dict[str, Any]:
+    """Check CAIR's own arguments (each with what to pass instead); return them by name, numbers as numbers."""
     try:
         teach_bc_coef = float(teach_bc_coef)
     except (TypeError, ValueError):
@@ -342,4 +358,30 @@ def check_options(
             "consistency_prior must be None (the paper's blend) or a positive number of virtual agreeing transitions "
             f"(the teacher's consistency starts at 1 with this weight), got {consistency_prior!r}."
         )
-    return teach_bc_coef, teach_updates_per_feedback
+    return dict(
+        teach_learning_rate=teach_learning_rate, teach_buffer_size=int(teach_buffer_size), teach_gamma=float(teach_gamma),
+        teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef, teach_updates_per_feedback=teach_updates_per_feedback,
+        engagement_window=None if engagement_window is None else int(engagement_window),
+        consistency_prior=None if consistency_prior is None else float(consistency_prior),
+    )  # fmt: skip
+
+
+#: Teach's parts that SB3's pickle leaves out (its networks are in the policy's state dict; its buffer is saved apart)
+TEACH_NOT_PICKLED = ("teach_actor", "teach_critic", "teach_critic_target", "teach_buffer", "teach_batch_norm_stats",
+                     "teach_batch_norm_stats_target")  # fmt: skip
+
+
+def init_teach_state(model: CAIR, options: dict[str, Any]) -> None:
+    """CAIR's own options (from ``check_options``) on the model, and Teach's state before ``setup_teach`` builds
+    its networks: the schedule of its updates, the optional trust factors, its entropy coefficient's slots."""
+    for name, value in options.items():
+        setattr(model, name, value)
+    model._teach_schedule = TeachSchedule(model.teach_updates_per_feedback)
+    window, prior = model.engagement_window, model.consistency_prior
+    model._engagement = None if window is None else EngagementTrust(window)
+    model._consistency = None if prior is None else TeacherConsistency(prior)
+    model.teach_buffer = None  # type: ignore[assignment]
+    model.teach_log_ent_coef = None
+    model.teach_ent_coef_optimizer = None
+    model.teach_ent_coef_tensor = None
+    model._teach_n_updates = 0

@@ -38,8 +38,6 @@ By default the server listens on 127.0.0.1 only. Listening elsewhere needs ``all
 from __future__ import annotations
 
 import asyncio
-import hmac
-import ipaddress
 import json
 import logging
 import secrets
@@ -47,15 +45,22 @@ import socket
 import threading
 from collections import deque
 from importlib import resources
-from typing import Any, ClassVar
+from typing import Any
 from urllib.parse import urlsplit
 
+from sb3_cair.human.guard import (
+    LOOPBACK,
+    LOOPBACK_NAMES,
+    SecurityHeaders,
+    check_remote,
+    is_loopback,
+    machine_names,
+    token_matches,
+)
 from sb3_cair.human.source import FeedbackSource
 
 logger = logging.getLogger("sb3_cair.human")
 
-LOOPBACK = "127.0.0.1"
-LOOPBACK_NAMES = ("127.0.0.1", "localhost", "::1")
 #: The cookie that carries the session's token after the first page load (its name ends with the port: cookies are
 #: shared between the ports of one host, and two sessions must not overwrite each other's).
 COOKIE = "sb3_cair_teach"
@@ -66,13 +71,6 @@ FAVICON = (
     '<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 32 32"><rect width="32" height="32" rx="6" fill="#2c2f36"/>'
     '<circle cx="16" cy="16" r="9" fill="#27ae60"/></svg>'
 )
-
-
-def _is_loopback(host: str) -> bool:
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return host == "localhost"
 
 
 def _require_server_packages() -> None:
@@ -92,65 +90,8 @@ def page_html() -> str:
     return resources.files("sb3_cair.human").joinpath("page.html").read_text(encoding="utf-8")
 
 
-def check_remote(host: str, allow_remote: bool) -> None:
-    """Refuse a non-loopback ``host`` unless ``allow_remote`` (ValueError, saying what to do)."""
-    if not _is_loopback(host) and not allow_remote:
-        raise ValueError(
-            f"Listening on {host!r} lets other machines reach the teaching page: pass allow_remote=True "
-            "(--listen-anywhere on the command line); every request still needs the session's token."
-        )
-
-
-def _machine_names() -> list[str]:
-    """This machine's name and the addresses it resolves to (the names a remote page may use)."""
-    name = socket.gethostname()
-    try:
-        addresses = socket.gethostbyname_ex(name)[2]
-    except OSError:
-        addresses = []
-    return [name, socket.getfqdn(), *addresses]
-
-
-def _token_matches(candidate: Any, token: str) -> bool:
-    """Constant-time comparison that is False (never an error) for a non-string or non-ASCII candidate."""
-    if not isinstance(candidate, str):
-        return False
-    return hmac.compare_digest(candidate.encode("utf-8", "surrogatepass"), token.encode("utf-8"))
-
-
 def _reject_json_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a number a page sends")
-
-
-class _SecurityHeaders:
-    """ASGI middleware: anti-framing and no-sniffing headers on every HTTP response (refusals included)."""
-
-    HEADERS: ClassVar[list[tuple[bytes, bytes]]] = [
-        (b"x-frame-options", b"DENY"),
-        (b"x-content-type-options", b"nosniff"),
-        (b"referrer-policy", b"no-referrer"),
-        (b"cache-control", b"no-store"),
-    ]
-
-    def __init__(self, app: Any):
-        self.app = app
-
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-
-        async def send_with_headers(message: dict) -> None:
-            if message["type"] == "http.response.start":
-                headers = list(message.get("headers", []))
-                names = {name.lower() for name, _ in headers}
-                headers += [(name, value) for name, value in self.HEADERS if name not in names]
-                if b"content-security-policy" not in names:
-                    headers.append((b"content-security-policy", b"default-src 'none'; frame-ancestors 'none'"))
-                message = {**message, "headers": headers}
-            await send(message)
-
-        await self.app(scope, receive, send_with_headers)
 
 
 class TeachingServer:
@@ -196,7 +137,7 @@ class TeachingServer:
         self.max_pages, self.max_message_bytes = max_pages, max_message_bytes
         self.hold_grace = float(hold_grace)
         if allowed_hosts is None:
-            allowed_hosts = list(LOOPBACK_NAMES) if _is_loopback(host) else [host, *_machine_names(), *LOOPBACK_NAMES]
+            allowed_hosts = list(LOOPBACK_NAMES) if is_loopback(host) else [host, *machine_names(), *LOOPBACK_NAMES]
             allowed_hosts = [h for h in allowed_hosts if h not in ("0.0.0.0", "::")]
         self.allowed_hosts = [h.strip("[]").lower() for h in allowed_hosts]
         self.rejected: deque[str] = deque(maxlen=REJECTED_KEPT)  # why each of the latest rejections was rejected
@@ -275,7 +216,7 @@ class TeachingServer:
 
         routes = [Route("/", page), Route("/favicon.svg", favicon), WebSocketRoute("/ws", websocket)]
         app = Starlette(routes=routes, middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=self.allowed_hosts)])
-        return _SecurityHeaders(app)
+        return SecurityHeaders(app)
 
     def _clear_if_nobody_watches(self) -> None:
         if not self.clients and self.source.held != 0:
@@ -287,7 +228,7 @@ class TeachingServer:
         return f"{COOKIE}_{self.port}"
 
     def _authorized(self, *candidates: Any) -> bool:
-        return any(_token_matches(candidate, self.token) for candidate in candidates)
+        return any(token_matches(candidate, self.token) for candidate in candidates)
 
     def _origin_allowed(self, origin: str) -> bool:
         try:
@@ -386,7 +327,7 @@ class TeachingServer:
     @property
     def url(self) -> str:
         """The page's address, with the token."""
-        host = self.host if _is_loopback(self.host) or self.host not in ("0.0.0.0", "::") else socket.gethostname()
+        host = self.host if is_loopback(self.host) or self.host not in ("0.0.0.0", "::") else socket.gethostname()
         if ":" in host:
             host = f"[{host}]"
         return f"http://{host}:{self.port}/?token={self.token}"

@@ -1,0 +1,101 @@
+"""
+A results folder written by ``benchmarks/run.py`` as runs: each finished cell's evaluations (the metric, the
+return and, on Robot Push Multi, what happened to the ball, at each evaluation point) with its training wall-clock
+at those points and its record. ``summarize.py`` and ``per_seed.py`` report them.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from runner.cell import monitor_timeline, run_folders
+
+METRIC = {"rpm": ("success rate", "successes"), "rpmb": ("success rate", "successes"), "bw": ("evaluation return", "results")}
+TASK_NAMES = {
+    "rpm": "Robot Push Multi, reading A (RobotPushMulti-v0 / RobotPushMultiGoal-v0: success judged at the episode's end)",
+    "rpmb": "Robot Push Multi, reading B (RobotPushMultiReach-v0 / RobotPushMultiReachGoal-v0: the episode ends at a goal)",
+    "bw": "BipedalWalker-v3",
+}
+#: The Robot Push Multi tasks (both readings) and the scripted policies' results file's key for each.
+RPM_TASKS = {"rpm": "A", "rpmb": "B"}
+#: What the evaluations record of the ball (sb3_cair.envs.BALL_INFO_KEYS beyond is_success), as the report names it.
+BALL_KEYS = {"ever_at_goal": "ever at a goal", "ball_off_table": "ball off the table", "steps_at_goal": "steps at a goal"}
+
+
+@dataclass
+class Run:
+    task: str
+    row: str
+    seed: int
+    steps: np.ndarray  # evaluation points (env steps)
+    values: np.ndarray  # metric at each point (mean over evaluation episodes)
+    returns: np.ndarray  # mean evaluation return at each point
+    wall: np.ndarray  # training wall-clock at each point (s)
+    wall_total: float
+    command: list[str]
+    code: str  # the sb3-cair commit the cell ran ("not recorded" for cells from before run.py kept it)
+    finished: str
+    budget: int  # env steps the cell trained for
+    # Robot Push Multi: each BALL_KEYS value at each point (mean over episodes), where the cell's evaluations recorded it
+    ball: dict[str, np.ndarray] = field(default_factory=dict)
+    cost_total: float | None = None  # seconds of every sitting of the cell, the work a kill lost included
+
+
+def _wall_clock(cell: Path, steps: np.ndarray) -> np.ndarray:
+    """Training wall-clock (s) of the cell when it had taken ``steps``: the end of the episode during which it
+    reached each, from its training Monitor files (a resumed cell's sittings joined, as run.py joins them)."""
+    ends, times = (np.asarray(x) for x in monitor_timeline(cell))
+    index = np.searchsorted(ends, steps)  # the episode during which the run reached that step
+    return np.where(index < len(times), times[np.minimum(index, len(times) - 1)], np.nan)
+
+
+def load_runs(results: Path) -> list[Run]:
+    runs = []
+    for marker in sorted(results.glob("*/*/seed_*/cell.json")):
+        record = json.loads(marker.read_text())
+        if record.get("status") != "done":
+            continue
+        cell = marker.parent
+        evaluations = run_folders(cell)[-1] / "evaluations.npz"  # a resumed cell's last sitting has them all
+        data = np.load(evaluations)
+        task = record["row"]["task"]
+        key = METRIC[task][1]
+        values = data[key].mean(axis=1)
+        steps = data["timesteps"]
+        ball = {k: data[k].mean(axis=1) for k in BALL_KEYS if k in data}  # cells from before evaluations kept them: none
+        runs.append(
+            Run(task, record["row"]["name"], record["seed"], steps, values, data["results"].mean(axis=1),
+                _wall_clock(cell, steps), record["wall_seconds"], record["command"],
+                record.get("code", "not recorded"), record.get("finished", "?"),
+                record.get("budget", {}).get("steps", int(steps[-1])), ball,
+                sum(s["seconds"] or 0.0 for s in record.get("sittings", [])) or record["wall_seconds"])
+        )  # fmt: skip
+    return runs
+
+
+def chosen(run: Run, rows: list[str] | None) -> bool:
+    """Whether a run is one of ``rows`` (names, or task/name), or there is no choice."""
+    return rows is None or run.row in rows or f"{run.task}/{run.row}" in rows
+
+
+def group(runs: list[Run], task: str) -> dict[str, list[Run]]:
+    rows: dict[str, list[Run]] = {}
+    for run in runs:
+        if run.task == task:
+            rows.setdefault(run.row, []).append(run)
+    return rows
+
+
+def aligned(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
+    """The evaluation points every run has, and the runs' metric there (one row per run)."""
+    n = min(len(r.steps) for r in runs)
+    return runs[0].steps[:n], np.stack([r.values[:n] for r in runs])
+
+
+def held_values(run: Run, n: int, times: np.ndarray) -> np.ndarray:
+    """The run's metric at each of ``times`` (s): its last evaluation by then, NaN before the first."""
+    index = np.searchsorted(run.wall[:n], times, side="right") - 1
+    return np.where(index >= 0, run.values[np.maximum(index, 0)], np.nan)
