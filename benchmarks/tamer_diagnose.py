@@ -6,6 +6,12 @@ action is the expert's). Chance is 1/17 for a uniform choice; the expert takes "
 these states (once the ball is at a goal).
 
     python benchmarks/tamer_diagnose.py benchmarks/results/quick --out benchmarks/results/tamer/diagnose.json
+    python benchmarks/tamer_diagnose.py benchmarks/results/quick --task rpmb --out benchmarks/results/tamer/diagnose_b.json
+
+``--task rpmb``: the cells of reading B (``RobotPushMultiReachDiscrete-v0``, the ``tamer-reach`` profile). Each
+cell is also scored on the states it visits itself: its final model acting as its evaluations act
+(deterministically) from the same seeded resets. There the chance level is the majority-class guess, the share of
+those states on which the expert takes its most frequent action, reported beside H's agreement with the expert.
 
 Needs the cells' models (``logs/*/*/<env>.zip``, not committed). With ``--fit-check``, also whether ``H`` can learn
 the oracle's rule from the best data a teacher can give here: DQN-TAMER with uniformly random actions (epsilon 1, Q
@@ -35,10 +41,43 @@ from sb3_cair import DQNTAMER, DeepTAMER
 from sb3_cair.envs import DiscreteRobotPushMultiExpert
 
 ROWS = {"dqn-tamer": DQNTAMER, "dqn-tamer-superhuman": DQNTAMER, "dqn-tamer-pg": DQNTAMER, "deep-tamer": DeepTAMER}
+ROWS |= {f"{row}-options": cls for row, cls in ROWS.items()}  # the rows with the three options of sb3_cair.tamer
+ENV_IDS = {"rpm": "RobotPushMultiDiscrete-v0", "rpmb": "RobotPushMultiReachDiscrete-v0"}
 
 
-def expert_states(episodes: int, first_seed: int) -> tuple[np.ndarray, np.ndarray]:
-    env = gym.make("RobotPushMultiDiscrete-v0")
+def agreement(model: DQNTAMER, states: np.ndarray, actions: np.ndarray) -> dict[str, float]:
+    """How ``model``'s H and greedy actions agree with the expert's ``actions`` on ``states``."""
+    h = model.feedback_model(states)
+    hits, moves = h.argmax(axis=1) == actions, actions != 0
+    return {
+        "h_argmax_is_expert": float(np.mean(hits)),
+        "h_argmax_is_expert_where_expert_moves": float(np.mean(hits[moves])) if moves.any() else float("nan"),
+        "acted_is_expert": float(np.mean(model.predict(states, deterministic=True)[0] == actions)),
+        "majority_class_share": float(np.bincount(actions).max() / len(actions)),
+        "h_of_expert_action_mean": float(h[np.arange(len(actions)), actions].mean()),
+        "h_of_other_actions_mean": float((h.sum(axis=1) - h[np.arange(len(actions)), actions]).mean() / (h.shape[1] - 1)),
+    }  # fmt: skip
+
+
+def own_states(model: DQNTAMER, env_id: str, episodes: int, first_seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The states ``model`` visits acting deterministically (as its evaluations) from seeded resets, and the
+    discrete expert's action in each."""
+    env = gym.make(env_id)
+    expert = DiscreteRobotPushMultiExpert(env)
+    states, actions = [], []
+    for seed in range(first_seed, first_seed + episodes):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            states.append(obs)
+            actions.append(int(expert(obs)))
+            obs, _, terminated, truncated, _ = env.step(int(model.predict(obs, deterministic=True)[0]))
+            done = terminated or truncated
+    return np.asarray(states, dtype=np.float32), np.asarray(actions)
+
+
+def expert_states(episodes: int, first_seed: int, env_id: str = "RobotPushMultiDiscrete-v0") -> tuple[np.ndarray, np.ndarray]:
+    env = gym.make(env_id)
     expert = DiscreteRobotPushMultiExpert(env)
     states, actions = [], []
     for seed in range(first_seed, first_seed + episodes):
@@ -114,6 +153,7 @@ def offline_check(states: np.ndarray, actions: np.ndarray, epochs: int) -> list[
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", help="the folder holding the rpm/<row>/seed_<n> cells, e.g. benchmarks/results/quick")
+    parser.add_argument("--task", choices=sorted(ENV_IDS), default="rpm", help="rpm: reading A; rpmb: reading B")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--first-seed", type=int, default=1000)
     parser.add_argument("--out", default="benchmarks/results/tamer/diagnose.json")
@@ -124,24 +164,20 @@ def main() -> None:
     parser.add_argument("--offline-epochs", type=int, default=60)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    states, actions = expert_states(args.episodes, args.first_seed)
+    env_id = ENV_IDS[args.task]
+    states, actions = expert_states(args.episodes, args.first_seed, env_id)
     rows: dict[str, dict] = {}
     for row, cls in ROWS.items():
-        for path in sorted(glob.glob(str(Path(args.results) / "rpm" / row / "seed_*" / "logs" / "*" / "*" / "*.zip"))):
-            if Path(path).name != "RobotPushMultiDiscrete-v0.zip":
+        for path in sorted(glob.glob(str(Path(args.results) / args.task / row / "seed_*" / "logs" / "*" / "*" / "*.zip"))):
+            if Path(path).name != f"{env_id}.zip":
                 continue
             seed = Path(path).parts[-5]
             model = cls.load(path, buffer_size=1, h_buffer_size=1)
-            h = model.feedback_model(states)
-            acted = model.predict(states, deterministic=True)[0]
+            own = own_states(model, env_id, args.episodes, args.first_seed)
             rows[f"{row}/{seed}"] = {
-                "h_argmax_is_expert": float(np.mean(h.argmax(axis=1) == actions)),
-                "acted_is_expert": float(np.mean(acted == actions)),
-                "h_of_expert_action_mean": float(h[np.arange(len(actions)), actions].mean()),
-                "h_of_other_actions_mean": float(
-                    (h.sum(axis=1) - h[np.arange(len(actions)), actions]).mean() / (h.shape[1] - 1)
-                ),
+                **agreement(model, states, actions),
                 "alpha_h_at_end": model.alpha_h,
+                "own_states": {"states": len(own[0]), **agreement(model, *own)},
             }
             print(row, seed, rows[f"{row}/{seed}"], flush=True)
     fit = {f"{lr:g}": fit_check(states, actions, args.fit_steps, lr) for lr in args.fit_lr} if args.fit_check else {}
@@ -151,8 +187,8 @@ def main() -> None:
         f" --offline-check --offline-epochs {args.offline_epochs}" if args.offline_check else ""
     )
     result = {
-        "command": f"python benchmarks/tamer_diagnose.py {args.results} --episodes {args.episodes} --first-seed "
-        f"{args.first_seed} --out {args.out}" + fit_flags,
+        "command": f"python benchmarks/tamer_diagnose.py {args.results} --task {args.task} --episodes {args.episodes} "
+        f"--first-seed {args.first_seed} --out {args.out}" + fit_flags,
         "states": len(states),
         "expert_action_shares": (np.bincount(actions, minlength=17) / len(actions)).round(3).tolist(),
         "rows": rows,

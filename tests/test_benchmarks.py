@@ -385,3 +385,36 @@ def test_a_killed_cell_resumes_and_makes_the_evaluations_of_one_that_ran_through
     assert runs["killed"].cost_total >= runs["killed"].wall_total
     assert "ever_at_goal" in runs["killed"].ball
     np.testing.assert_array_equal(runs["killed"].values, runs["straight"].values)
+
+
+def test_tamer_diagnose_scores_h_on_each_cells_own_states(tmp_path):
+    """tamer_diagnose.py on a reading-B cell: H's agreement with the expert on the expert's states and on the states
+    the cell's own final model visits, each beside the majority-class share of its states."""
+    import gymnasium as gym
+
+    from sb3_cair import DQNTAMER
+    from sb3_cair.teachers import DiscreteOracleTeacher
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from tamer_diagnose import own_states
+
+    env = DiscreteOracleTeacher(gym.make("RobotPushMultiReachDiscrete-v0"))
+    model = DQNTAMER("MlpPolicy", env, learning_starts=50, policy_kwargs=dict(net_arch=[16]), seed=0)
+    model.learn(200)
+    run_folder = tmp_path / "rpmb" / "dqn-tamer-options" / "seed_4" / "logs" / "dqn_tamer" / "RobotPushMultiReachDiscrete-v0_1"
+    run_folder.mkdir(parents=True)
+    model.save(run_folder / "RobotPushMultiReachDiscrete-v0.zip")
+    out = tmp_path / "diagnose.json"
+    run(["benchmarks/tamer_diagnose.py", str(tmp_path), "--task", "rpmb", "--episodes", "2", "--out", str(out)])
+    result = json.loads(out.read_text())
+    cell = result["rows"]["dqn-tamer-options/seed_4"]
+    assert "--task rpmb" in result["command"] and cell["own_states"]["states"] >= 2
+    assert 2 <= cell["own_states"]["states"] <= 200 and 2 <= result["states"] <= 200  # two episodes of at most 100
+    for scores in (cell, cell["own_states"]):
+        assert 0.0 <= scores["h_argmax_is_expert"] <= 1.0 and 0.0 < scores["majority_class_share"] <= 1.0
+    # The own states are the saved model's rollouts from the same seeded resets: recomputed here, the same ones.
+    states, actions = own_states(
+        DQNTAMER.load(run_folder / "RobotPushMultiReachDiscrete-v0.zip"), "RobotPushMultiReachDiscrete-v0", 2, 1000
+    )
+    assert len(states) == cell["own_states"]["states"]
+    assert cell["own_states"]["majority_class_share"] == pytest.approx(np.bincount(actions).max() / len(actions))
