@@ -12,7 +12,9 @@ standardized, tanh output) is fit by MSE to the expert's actions. Measured and w
 ``--episodes`` seeded episodes (resets 20_000, 20_001, ...), the share of those episodes that bring the ball to a
 goal at any time, and its smoothness (mean |a_t - a_(t-1)| per dimension along its own trajectories), next to
 the scripted expert's. Load it with :func:`load_oracle` (a callable ``obs -> action``), e.g. for
-``OracleTeacher(env, policy=load_oracle(path))`` or ``benchmarks/teach_learning.py --teacher oracle-net``.
+``OracleTeacher(env, policy=load_oracle(path))`` or ``benchmarks/teach_learning.py --teacher oracle-net``. The package
+ships the network this made (``sb3_cair/teachers/data/robot_push_multi_oracle.pt``, the same file as
+``results/oracle_net/oracle.pt``): the oracle teachers take it as ``policy="distilled"``.
 """
 
 from __future__ import annotations
@@ -24,35 +26,12 @@ from typing import Any
 import numpy as np
 from _common import write_result
 
+from sb3_cair.teachers.distilled import DistilledOracle, build_net
+
 EVAL_SEED = 20_000
 
 
-class NetOracle:
-    """A distilled oracle: ``obs -> action`` (one observation or a batch), deterministic."""
-
-    def __init__(self, net: Any, mean: np.ndarray, std: np.ndarray):
-        self.net, self.mean, self.std = net, mean, std
-
-    def __call__(self, obs: Any) -> np.ndarray:
-        import torch as th
-
-        obs = np.asarray(obs, dtype=np.float32)
-        with th.no_grad():
-            action = self.net(th.as_tensor((np.atleast_2d(obs) - self.mean) / self.std, dtype=th.float32)).numpy()
-        return action[0] if obs.ndim == 1 else action
-
-
-def build_net(n_in: int, n_out: int, net_arch: list[int]) -> Any:
-    from torch import nn
-
-    layers: list[nn.Module] = []
-    for width in net_arch:
-        layers += [nn.Linear(n_in, width), nn.ReLU()]
-        n_in = width
-    return nn.Sequential(*layers, nn.Linear(n_in, n_out), nn.Tanh())
-
-
-def fit(obs: np.ndarray, actions: np.ndarray, net_arch: list[int], steps: int, seed: int) -> NetOracle:
+def fit(obs: np.ndarray, actions: np.ndarray, net_arch: list[int], steps: int, seed: int) -> DistilledOracle:
     import torch as th
 
     th.manual_seed(seed)
@@ -68,7 +47,7 @@ def fit(obs: np.ndarray, actions: np.ndarray, net_arch: list[int], steps: int, s
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-    return NetOracle(net, mean.astype(np.float32), std.astype(np.float32))
+    return DistilledOracle(net, mean.astype(np.float32), std.astype(np.float32), net_arch)
 
 
 def collect(env: Any, act: Any, expert: Any, n: int, rng: np.random.Generator, noisy_frac: float, seed: int) -> np.ndarray:
@@ -110,27 +89,9 @@ def evaluate(env: Any, act: Any, episodes: int) -> dict[str, float]:
     }
 
 
-def save_oracle(oracle: NetOracle, path: Path, net_arch: list[int]) -> None:
-    import torch as th
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    th.save({"kind": "sb3_cair.distilled_oracle", "state_dict": oracle.net.state_dict(), "mean": oracle.mean,
-             "std": oracle.std, "net_arch": net_arch}, path)  # fmt: skip
-
-
-def load_oracle(path: Path | str) -> NetOracle:
-    """Load what ``distill_oracle.py`` saved (a torch file: weights, input statistics, sizes)."""
-    import torch as th
-
-    try:
-        data = th.load(path, weights_only=False)  # numpy statistics inside: a file you trust only
-    except Exception as error:
-        raise ValueError(f"{path} is not a distilled oracle saved by benchmarks/distill_oracle.py ({error})") from None
-    if not isinstance(data, dict) or data.get("kind") != "sb3_cair.distilled_oracle":
-        raise ValueError(f"{path} is not a distilled oracle saved by benchmarks/distill_oracle.py")
-    net = build_net(len(data["mean"]), 2, data["net_arch"])
-    net.load_state_dict(data["state_dict"])
-    return NetOracle(net, data["mean"], data["std"])
+def load_oracle(path: Path | str) -> DistilledOracle:
+    """Load what ``distill_oracle.py`` saved (:meth:`sb3_cair.teachers.distilled.DistilledOracle.load`)."""
+    return DistilledOracle.load(path)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -175,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
             data_obs = np.concatenate([data_obs, states])
             data_act = np.concatenate([data_act, expert(states)])
     assert best is not None
-    save_oracle(best[1], args.out, args.net_arch)
+    best[1].save(args.out)
     command = "python benchmarks/distill_oracle.py " + " ".join(argv if argv is not None else __import__("sys").argv[1:])
     write_result(
         str(args.out.with_suffix(".json")),

@@ -26,11 +26,14 @@ from _common import code_version, write_result
 
 import sb3_cair  # noqa: F401  (registers the tasks)
 from sb3_cair.envs import BALL_INFO_KEYS, RobotPushMultiExpert
+from sb3_cair.envs.discrete import DEFAULT_DIRECTIONS, DEFAULT_MAGNITUDES, displacement_table
 from sb3_cair.envs.expert import split_flat_observation
 from sb3_cair.teachers import GoalPushTeacher, PushGoalTeacher, PushTeacher
+from sb3_cair.teachers.distilled import shipped_oracle
 
 READINGS = {"A": "RobotPushMulti-v0", "B": "RobotPushMultiReach-v0"}
 TEACHERS = {"push": PushTeacher, "pg": PushGoalTeacher, "goalpush": GoalPushTeacher}
+TABLE = displacement_table(DEFAULT_DIRECTIONS, DEFAULT_MAGNITUDES)  # the discrete ids' actions
 
 
 class StraightPusher(RobotPushMultiExpert):
@@ -74,7 +77,7 @@ class StraightPusher(RobotPushMultiExpert):
 
 
 def policies(env: gym.Env, seed: int) -> dict[str, Callable[[Any], np.ndarray]]:
-    expert = RobotPushMultiExpert()
+    expert, oracle = RobotPushMultiExpert(), shipped_oracle()
     rng = np.random.default_rng(seed)
     space = env.action_space
     space.seed(seed)
@@ -84,6 +87,11 @@ def policies(env: gym.Env, seed: int) -> dict[str, Callable[[Any], np.ndarray]]:
         "expert, action noise 0.3": lambda obs: np.clip(expert(obs) + rng.normal(0, 0.3, 2), -1, 1).astype(np.float32),
         "push at the nearest goal at 0.6, never slowing": StraightPusher(0.6),
         "push in a random direction per episode": StraightPusher(0.6, random_direction=True, seed=seed),
+        # the trained-network oracle shipped with the package, as it is and restricted to the discrete ids' table
+        "distilled oracle": oracle,
+        "distilled oracle, nearest entry of the 17-action table": lambda obs: TABLE[
+            np.argmin(np.linalg.norm(TABLE - np.clip(oracle(obs), -1, 1), axis=1))
+        ].astype(np.float32),
     }
 
 

@@ -12,6 +12,8 @@ these states (once the ball is at a goal).
 cell is also scored on the states it visits itself: its final model acting as its evaluations act
 (deterministically) from the same seeded resets. There the chance level is the majority-class guess, the share of
 those states on which the expert takes its most frequent action, reported beside H's agreement with the expert.
+The rows taught by the distilled oracle (``dqn-tamer-distilled*``) are scored against their own oracle's rule (the
+nearest table entry to the network's action) on both sets of states.
 
 Needs the cells' models (``logs/*/*/<env>.zip``, not committed). With ``--fit-check``, also whether ``H`` can learn
 the oracle's rule from the best data a teacher can give here: DQN-TAMER with uniformly random actions (epsilon 1, Q
@@ -29,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import glob
+from collections.abc import Callable
 from pathlib import Path
 
 import gymnasium as gym
@@ -39,9 +42,11 @@ from _common import write_result
 import sb3_cair  # noqa: F401  (registers the tasks)
 from sb3_cair import DQNTAMER, DeepTAMER
 from sb3_cair.envs import DiscreteRobotPushMultiExpert
+from sb3_cair.teachers import DiscreteOracleTeacher
 
 ROWS = {"dqn-tamer": DQNTAMER, "dqn-tamer-superhuman": DQNTAMER, "dqn-tamer-pg": DQNTAMER, "deep-tamer": DeepTAMER}
 ROWS |= {f"{row}-options": cls for row, cls in ROWS.items()}  # the rows with the three options of sb3_cair.tamer
+ROWS |= {"dqn-tamer-distilled": DQNTAMER, "dqn-tamer-distilled-superhuman": DQNTAMER}  # taught by the distilled net
 ENV_IDS = {"rpm": "RobotPushMultiDiscrete-v0", "rpmb": "RobotPushMultiReachDiscrete-v0"}
 
 
@@ -59,11 +64,16 @@ def agreement(model: DQNTAMER, states: np.ndarray, actions: np.ndarray) -> dict[
     }  # fmt: skip
 
 
-def own_states(model: DQNTAMER, env_id: str, episodes: int, first_seed: int) -> tuple[np.ndarray, np.ndarray]:
+def oracle_for(row: str, env: gym.Env) -> Callable[[np.ndarray], int]:
+    """The rule the row's teacher approves by: the discrete expert, or the distilled network's nearest table entry."""
+    return DiscreteOracleTeacher(env, policy="distilled" if "distilled" in row else None).oracle_action
+
+
+def own_states(model: DQNTAMER, env_id: str, episodes: int, first_seed: int, row: str = "") -> tuple[np.ndarray, np.ndarray]:
     """The states ``model`` visits acting deterministically (as its evaluations) from seeded resets, and the
-    discrete expert's action in each."""
+    action of the row's oracle in each."""
     env = gym.make(env_id)
-    expert = DiscreteRobotPushMultiExpert(env)
+    expert = oracle_for(row, env)
     states, actions = [], []
     for seed in range(first_seed, first_seed + episodes):
         obs, _ = env.reset(seed=seed)
@@ -173,9 +183,10 @@ def main() -> None:
                 continue
             seed = Path(path).parts[-5]
             model = cls.load(path, buffer_size=1, h_buffer_size=1)
-            own = own_states(model, env_id, args.episodes, args.first_seed)
+            own = own_states(model, env_id, args.episodes, args.first_seed, row)
+            oracle = oracle_for(row, gym.make(env_id))
             rows[f"{row}/{seed}"] = {
-                **agreement(model, states, actions),
+                **agreement(model, states, np.array([oracle(s) for s in states])),
                 "alpha_h_at_end": model.alpha_h,
                 "own_states": {"states": len(own[0]), **agreement(model, *own)},
             }

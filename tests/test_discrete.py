@@ -152,3 +152,40 @@ def test_the_oracles_refuse_the_other_kind_of_action_space():
         OracleTeacher(gym.make("RobotPushMultiDiscrete-v0"))
     with pytest.raises(ValueError, match="only RobotPushMultiDiscrete-v0 has a default"):
         DiscreteOracleTeacher(gym.make("CartPole-v1"))
+
+
+def test_the_shipped_distilled_oracle_teaches_both_action_spaces(tmp_path):
+    """policy="distilled": the trained network shipped for Robot Push Multi, in the continuous oracle as it is and in
+    the discrete one mapped to the nearest entry of the env's table; refused elsewhere; a wrong file says so."""
+    from sb3_cair.teachers.distilled import DistilledOracle, shipped_oracle
+
+    net = shipped_oracle()
+    env = DiscreteOracleTeacher(gym.make("RobotPushMultiReachDiscrete-v0"), policy="distilled")
+    table = env.get_wrapper_attr("table")
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=3)
+    said, best_actions = [], set()
+    for _ in range(80):
+        continuous = net(obs)
+        assert continuous.shape == (2,) and np.all(np.abs(continuous) <= 1)
+        best = int(np.argmin(np.linalg.norm(table - continuous, axis=1)))
+        best_actions.add(best)
+        action = best if rng.random() < 0.5 else int(rng.integers(17))
+        obs, _, terminated, truncated, info = env.step(action)
+        assert info["feedback"] == (1 if action == best else -1)
+        said.append(info["feedback"])
+        if terminated or truncated:
+            obs, _ = env.reset()
+    assert set(said) == {-1, 1} and len(best_actions) > 1
+    continuous_env = OracleTeacher(gym.make("RobotPushMulti-v0"), policy="distilled", tolerance=0.0)
+    obs, _ = continuous_env.reset(seed=0)
+    assert continuous_env.step(net(obs))[4]["feedback"] == 1  # its own action, exactly
+    with pytest.raises(ValueError, match="distilled for Robot Push Multi"):
+        OracleTeacher(gym.make("Pendulum-v1"), policy="distilled")
+    # Saved and loaded again: the same actions. Another kind of file: a clear error.
+    net.save(tmp_path / "copy.pt")
+    batch = np.stack([obs, obs * 0.5])
+    np.testing.assert_array_equal(DistilledOracle.load(tmp_path / "copy.pt")(batch), net(batch))
+    (tmp_path / "notes.pt").write_text("not a network")
+    with pytest.raises(ValueError, match="is not a distilled oracle"):
+        DistilledOracle.load(tmp_path / "notes.pt")

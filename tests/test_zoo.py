@@ -60,6 +60,8 @@ RUNS = (
     + [("sac", "RobotPushMulti-v0", None), ("td3", "RobotPushMulti-v0", None), ("sac", "RobotPushMultiGoal-v0", None)]
     + [("sac", "RobotPushMultiGoal-v0", "sac_her6"), ("dqn", "RobotPushMultiDiscrete-v0", None)]
     + [("dqn_tamer", "RobotPushMultiDiscrete-v0", conf) for conf in [None, "dqn_tamer_superhuman", "dqn_tamer_pg"]]
+    + [("dqn_tamer", "RobotPushMultiReachDiscrete-v0", "dqn_tamer_distilled")]
+    + [("dqn_tamer", "RobotPushMultiDiscrete-v0", "dqn_tamer_distilled_superhuman")]
     + [("deep_tamer", "RobotPushMultiDiscrete-v0", None)]
 )
 

@@ -123,6 +123,11 @@ READING_B_TAMER_ROWS = [
     *[Row("rpmb", f"{r.name}-options", r.algo, "RobotPushMultiReachDiscrete-v0", r.conf,
           TAMER_OPTIONS if r.algo == "dqn_tamer" else (TAMER_OPTIONS[0], TAMER_OPTIONS[2]))
       for r in TAMER_ROWS if r.algo != "dqn"],
+    # the paper's perfect oracle is a trained agent: the distilled network shipped in sb3_cair/teachers/data, its
+    # action mapped to the nearest table entry, at a person's rate and on every step
+    Row("rpmb", "dqn-tamer-distilled", "dqn_tamer", "RobotPushMultiReachDiscrete-v0", "dqn_tamer_distilled"),
+    Row("rpmb", "dqn-tamer-distilled-superhuman", "dqn_tamer", "RobotPushMultiReachDiscrete-v0",
+        "dqn_tamer_distilled_superhuman"),
 ]  # fmt: skip
 
 # CAIR handing control to Env (issue 24), each mechanism alone on the shipped CAIR entry: the soft Q-filter,

@@ -27,6 +27,7 @@ _ALGORITHMS = {
     "sac": "stable_baselines3:SAC",
     "td3": "stable_baselines3:TD3",
     "ddpg": "stable_baselines3:DDPG",
+    "dqn": "stable_baselines3:DQN",
 }
 
 
@@ -48,6 +49,20 @@ def _load_policy(path: str, algo: str | type[BaseAlgorithm] | None) -> Any:
         except Exception as error:
             errors.append(f"{name}: {type(error).__name__}: {error}"[:200])
     raise ValueError(f"OracleTeacher: could not load {path!r} as any of {sorted(_ALGORITHMS)}:\n" + "\n".join(errors))
+
+
+def _shipped_or_saved(env: gym.Env, policy: str, algo: str | type[BaseAlgorithm] | None) -> Any:
+    """``"distilled"``: the shipped distilled oracle (Robot Push Multi only); else a saved SB3 model's path."""
+    from sb3_cair.teachers.distilled import DISTILLED, shipped_oracle
+
+    if policy != DISTILLED:
+        return _load_policy(policy, algo)
+    if not callable(getattr(env.unwrapped, "push_state", None)):
+        raise ValueError(
+            f"policy={DISTILLED!r} is the oracle network distilled for Robot Push Multi, not for "
+            f"{env.spec.id if env.spec else env}: pass a policy of that task's own."
+        )
+    return shipped_oracle()
 
 
 def _default_policy(env: gym.Env) -> Any:
@@ -72,8 +87,9 @@ class OracleTeacher(Teacher):
 
     :param env: the environment to teach on
     :param policy: an SB3 model (anything with ``predict(obs, deterministic=True)``), a path to a saved SB3 model,
-        or a callable ``obs -> action``. ``None`` uses the task's scripted expert (Robot Push Multi only). A saved
-        model is a zip archive that holds pickles, loaded with SB3's ``load``: load only files you trust.
+        or a callable ``obs -> action``. ``None`` uses the task's scripted expert (Robot Push Multi only);
+        ``"distilled"`` the trained network shipped for Robot Push Multi (:mod:`sb3_cair.teachers.distilled`). A
+        saved model is a zip archive that holds pickles, loaded with SB3's ``load``: load only files you trust.
     :param tolerance: largest per-dimension gap (normalized units) still approved
     :param algo: when ``policy`` is a path: the algorithm that saved it, by name (``"sac"``, ``"td3"``, ``"cair"``,
         ``"ddpg"``) or as its class (any SB3 algorithm); ``None`` tries the named ones in turn
@@ -101,7 +117,7 @@ class OracleTeacher(Teacher):
         if policy is None:
             policy = _default_policy(env)
         elif isinstance(policy, (str, os.PathLike)):
-            policy = _load_policy(os.fspath(policy), algo)
+            policy = _shipped_or_saved(env, os.fspath(policy), algo)
         policy_space = getattr(policy, "action_space", None)
         if policy_space is not None and (
             not isinstance(policy_space, gym.spaces.Box)
@@ -142,20 +158,28 @@ class DiscreteOracleTeacher(Teacher):
     with :class:`~sb3_cair.teachers.SparseFeedback` it speaks at a person's rate.
 
     :param env: a discrete-action environment (e.g. ``RobotPushMultiDiscrete-v0``), outside its action wrapper
-    :param policy: an SB3 model with ``predict(obs, deterministic=True)`` or a callable ``obs -> action`` giving
-        the oracle's discrete action. ``None``: on ``RobotPushMultiDiscrete-v0``, the scripted expert restricted to
-        the env's action table (:class:`~sb3_cair.envs.discrete.DiscreteRobotPushMultiExpert`)
+    :param policy: an SB3 model with ``predict(obs, deterministic=True)``, a path to a saved one, or a callable
+        ``obs -> action`` giving the oracle's discrete action, or a continuous one (an array of more than one number),
+        which is mapped to the nearest entry of the env's action table. ``None``: on Robot Push Multi's discrete
+        ids, the scripted expert restricted to the env's action table
+        (:class:`~sb3_cair.envs.discrete.DiscreteRobotPushMultiExpert`); ``"distilled"``: the trained network
+        shipped for Robot Push Multi (:mod:`sb3_cair.teachers.distilled`), its action mapped the same way
+    :param algo: when ``policy`` is a path: the algorithm that saved it, by name (``"dqn"``, ...) or as its class
     :param key: the ``info`` key to write
     """
 
-    def __init__(self, env: gym.Env, policy: PolicyLike = None, key: str = FEEDBACK_KEY):
+    def __init__(
+        self, env: gym.Env, policy: PolicyLike = None, algo: str | type[BaseAlgorithm] | None = None, key: str = FEEDBACK_KEY
+    ):
         if not isinstance(env.action_space, gym.spaces.Discrete):
             raise ValueError(
                 f"DiscreteOracleTeacher compares discrete actions: the env's action space {env.action_space} is not "
                 "Discrete (OracleTeacher is the continuous one)."
             )
-        gym.utils.RecordConstructorArgs.__init__(self, policy=policy, key=key, _disable_deepcopy=True)
+        gym.utils.RecordConstructorArgs.__init__(self, policy=policy, algo=algo, key=key, _disable_deepcopy=True)
         super().__init__(env, key=key)
+        if isinstance(policy, (str, os.PathLike)):
+            policy = _shipped_or_saved(env, os.fspath(policy), algo)
         if policy is None:
             from sb3_cair.envs.discrete import DiscreteRobotPushMultiExpert
 
@@ -169,12 +193,19 @@ class DiscreteOracleTeacher(Teacher):
         if not (callable(getattr(policy, "predict", None)) or callable(policy)):
             raise ValueError(f"DiscreteOracleTeacher's policy must have predict() or be callable, got {policy!r}.")
         self.policy = policy
+        self._table: Any = None  # the env's action table, found when a continuous policy first needs it
 
     def oracle_action(self, obs: Any) -> int:
         """The oracle's discrete action in ``obs``."""
         predict: Callable | None = getattr(self.policy, "predict", None)
-        action = predict(obs, deterministic=True)[0] if callable(predict) else self.policy(obs)
-        return int(np.asarray(action).reshape(()))
+        action = np.asarray(predict(obs, deterministic=True)[0] if callable(predict) else self.policy(obs))
+        if action.size > 1:  # a continuous policy's action: the nearest entry of the env's table
+            if self._table is None:
+                from sb3_cair.envs.discrete import _find_discretizer
+
+                self._table = _find_discretizer(self.env)
+            return int(self._table.nearest(action.reshape(-1)))
+        return int(action.reshape(()))
 
     def feedback(
         self, obs: Any, action: Any, reward: SupportsFloat, next_obs: Any, terminated: bool, info: dict[str, Any]
