@@ -56,6 +56,7 @@ RUNS = (
     [("cair", env_id, None) for env_id in entries("cair.yml")]
     + [("cair", "RobotPushMulti-v0", variant) for variant in ["cair_pg", "cair_noisy", "cair_sparse", "cair_oracle"]]
     + [("cair", "RobotPushMultiReach-v0", "cair_goalpush"), ("cair", "RobotPushMultiReachGoal-v0", "cair_her")]
+    + [("cair", "RobotPushMultiReach-v0", "cair_stops"), ("cair", "BipedalWalker-v3", "cair_stops")]
     + [("cair", env_id, "cair_paper") for env_id in entries("cair_paper.yml")]
     + [("sac", "RobotPushMulti-v0", None), ("td3", "RobotPushMulti-v0", None), ("sac", "RobotPushMultiGoal-v0", None)]
     + [("sac", "RobotPushMultiGoal-v0", "sac_her6"), ("dqn", "RobotPushMultiDiscrete-v0", None)]

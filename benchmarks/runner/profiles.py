@@ -140,7 +140,14 @@ HANDOVER_ROWS = [
     Row("rpmb", "cair-push-nstep3", "cair", "RobotPushMultiReach-v0", "cair", ("n_steps:3",)),
     Row("bw", "cair-seeable-softq", "cair", "BipedalWalker-v3", "cair", ("trust_filter:'soft_q'",)),
     Row("bw", "cair-seeable-consistency", "cair", "BipedalWalker-v3", "cair", ("consistency_prior:100",)),
+    # a teacher who stops (hyperparams/cair_stops.yml: silent after 10,000 signals on reading B, 30,000 on
+    # BipedalWalker-v3), with the paper's blend and with the trust following the teacher's engagement
+    Row("rpmb", "cair-push-stops", "cair", "RobotPushMultiReach-v0", "cair_stops"),
+    Row("rpmb", "cair-push-stops-engagement", "cair", "RobotPushMultiReach-v0", "cair_stops", ("engagement_window:1000",)),
+    Row("bw", "cair-seeable-stops", "cair", "BipedalWalker-v3", "cair_stops"),
+    Row("bw", "cair-seeable-stops-engagement", "cair", "BipedalWalker-v3", "cair_stops", ("engagement_window:2000",)),
 ]
+STOPS = ("cair-push-stops", "cair-push-stops-engagement", "cair-seeable-stops", "cair-seeable-stops-engagement")
 
 # The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
 CONFIRM_ROWS = [
@@ -245,7 +252,19 @@ PROFILES: dict[str, dict] = {
     # CAIR push and SAC cells (reused), and BipedalWalker-v3 at 100,000 steps beside the long profile's (reused).
     "handover": {
         "seeds": [0, 1, 2],
-        "rows": ["rpmb/cair-push", "rpmb/sac", *[f"{r.task}/{r.name}" for r in HANDOVER_ROWS if r.task == "rpmb"]],
+        "rows": [
+            "rpmb/cair-push",
+            "rpmb/sac",
+            *[f"{r.task}/{r.name}" for r in HANDOVER_ROWS if r.task == "rpmb" and r.name not in STOPS],
+        ],
+        "budgets": {"rpmb": Budget(20_000, 2_000, 10)},
+        "params": [],
+        "folder": "quick",
+    },
+    # A teacher who stops half-way through the quick budget on reading B, beside the same cells as "handover".
+    "handover-stops": {
+        "seeds": [0, 1, 2],
+        "rows": ["rpmb/cair-push", "rpmb/sac", "rpmb/cair-push-stops", "rpmb/cair-push-stops-engagement"],
         "budgets": {"rpmb": Budget(20_000, 2_000, 10)},
         "params": [],
         "folder": "quick",
