@@ -276,8 +276,9 @@ def main(argv: list[str] | None = None) -> int:
     from sb3_cair import CAIR
 
     th.set_num_threads(1)
-    model = CAIR.load(model_path, device="cpu")
     env = make_env(env_id, hyperparams)
+    # with the env (a model trained with HerReplayBuffer needs one to load) and no room for replay: it only acts
+    model = CAIR.load(model_path, env=env, device="cpu", buffer_size=1, teach_buffer_size=1)
     normalize = load_normalizer(model_path)
     result = diagnose(model, env, args.episodes, args.seed, normalize)
     env.close()

@@ -47,8 +47,9 @@ def measure(model_path: Path, env_id: str, steps: int, seed: int) -> dict[str, f
     import sb3_cair.envs  # noqa: F401  (registers Robot Push Multi)
     from sb3_cair import CAIR
 
-    model = CAIR.load(model_path, device="cpu")
     env = gym.make(env_id)
+    # with the env (a model trained with HerReplayBuffer needs one to load) and no room for replay: it only acts
+    model = CAIR.load(model_path, env=env, device="cpu", buffer_size=1, teach_buffer_size=1)
     obs, _ = env.reset(seed=seed)
     deltas, gaps, stds, episodes = [], [], [], 1
     for _ in range(steps):

@@ -167,6 +167,30 @@ def test_diagnosis_acts_on_normalized_observations_when_given_a_normalizer():
     assert len(calls) == 1  # ... and an actor built with a normalizer applies it once per call
 
 
+def test_diagnosis_and_trust_load_a_model_trained_with_her(tmp_path):
+    """A CAIR model whose Env learner replays with HerReplayBuffer (cair_her.yml) needs an env to load: both tools
+    give it theirs, and act on the Dict observations."""
+    import gymnasium as gym
+    from stable_baselines3 import HerReplayBuffer
+
+    from sb3_cair import CAIR
+    from sb3_cair.teachers import PushTeacher
+
+    env = PushTeacher(gym.make("RobotPushMultiReachGoal-v0"))
+    model = CAIR("MultiInputPolicy", env, replay_buffer_class=HerReplayBuffer, learning_starts=150, buffer_size=1000,
+                 policy_kwargs=dict(net_arch=[16, 16]), seed=0)  # fmt: skip
+    model.learn(250)  # past the first episode's end (100 steps at most), which HER needs before it samples
+    model.save(tmp_path / "her.zip")
+    run(["benchmarks/diagnose.py", "--model", str(tmp_path / "her.zip"), "--env", "RobotPushMultiReachGoal-v0",
+         "--teacher", "sb3_cair.teachers.PushTeacher", "--episodes", "1", "--out", str(tmp_path / "diag")])  # fmt: skip
+    result = json.loads((tmp_path / "diag" / "diagnosis.json").read_text())
+    assert set(result["summary"]) == {"blend", "teach", "env"} and result["blend"]["steps"] >= 1
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from trust import measure
+
+    assert 0.0 <= measure(tmp_path / "her.zip", "RobotPushMultiReachGoal-v0", 20, 0)["trust_mean"] <= 0.9
+
+
 def test_memory_benchmark_reports_growth_after_the_buffers_fill(tmp_path):
     out = tmp_path / "memory.json"
     run(["benchmarks/memory.py", "--steps", "900", "--every", "100", "--buffer-size", "300", "--teach-buffer-size",
