@@ -169,7 +169,7 @@ def test_info_eval_callback_records_the_ball_and_resumes(tmp_path):
     assert list(saved["timesteps"]) == [100, 200, 300]
     for key in ("successes", "ever_at_goal", "steps_at_goal", "ball_off_table"):
         assert saved[key].shape == (3, 3)
-    assert "is_success" not in saved
+    assert "is_success" not in saved and "trust_mean" not in saved  # SAC blends nothing
     assert np.all(saved["ever_at_goal"] >= saved["successes"])  # reading B: success means the ball was at a goal
     np.testing.assert_array_equal(saved["steps_at_goal"], saved["successes"])  # it ends on the first step there
     assert np.all(np.isin(saved["ball_off_table"], [0.0, 1.0]))
@@ -182,6 +182,35 @@ def test_info_eval_callback_records_the_ball_and_resumes(tmp_path):
         assert list(data["timesteps"]) == [100, 200, 400]
         np.testing.assert_array_equal(data["ever_at_goal"][:2], saved["ever_at_goal"][:2])
         assert data["ball_off_table"].shape == (3, 3)
+
+
+def test_info_eval_callback_records_cairs_trust_per_episode(tmp_path):
+    """A blending policy's evaluations keep each episode's mean trust (``trust_mean``), within [0, kappa]; a resumed
+    run keeps the earlier rows, and its own follow the policy it evaluates (kappa 0: no trust at all)."""
+    from sb3_cair import CAIR
+    from sb3_cair.teachers import PushTeacher
+
+    def make():
+        return Monitor(gym.make("RobotPushMultiReach-v0"), info_keywords=BALL_INFO_KEYS)
+
+    eval_env = make_vec_env(make, n_envs=1, seed=5)
+    callback = InfoEvalCallback(eval_env, info_keys=BALL_INFO_KEYS, n_eval_episodes=3, eval_freq=100,
+                                log_path=str(tmp_path), verbose=0)  # fmt: skip
+    model = CAIR("MlpPolicy", PushTeacher(gym.make("RobotPushMultiReach-v0")), kappa=0.5, learning_starts=50,
+                 batch_size=32, policy_kwargs=SMALL, seed=0)  # fmt: skip
+    model.learn(200, callback=callback)
+    with np.load(tmp_path / "evaluations.npz") as data:
+        trust = data["trust_mean"]
+    assert trust.shape == (2, 3) and np.all((trust >= 0.0) & (trust <= 0.5)) and trust.max() > 0.0
+    resumed = InfoEvalCallback(eval_env, info_keys=BALL_INFO_KEYS, n_eval_episodes=3, eval_freq=100,
+                               log_path=str(tmp_path / "resumed"), verbose=0)  # fmt: skip
+    assert resumed.resume(tmp_path / "evaluations.npz", up_to_timesteps=100) == 1
+    model.kappa = 0.0
+    model.learn(100, callback=resumed, reset_num_timesteps=False)
+    with np.load(tmp_path / "resumed" / "evaluations.npz") as data:
+        assert list(data["timesteps"]) == [100, 300]
+        np.testing.assert_array_equal(data["trust_mean"][0], trust[0])
+        np.testing.assert_array_equal(data["trust_mean"][1], np.zeros(3))
 
 
 def test_info_eval_callback_says_what_is_missing(tmp_path):

@@ -5,7 +5,10 @@ SB3's :class:`~stable_baselines3.common.callbacks.EvalCallback` keeps ``info["is
 episode (``successes`` in ``evaluations.npz``). :class:`InfoEvalCallback` keeps any further keys the same way: on
 Robot Push Multi, what happened to the ball (``ever_at_goal``, ``steps_at_goal``, ``ball_off_table``; see
 :mod:`sb3_cair.envs.robot_push_multi`). Each key becomes an array of shape (evaluations, episodes) in
-``evaluations.npz`` under its own name, and its mean is logged as ``eval/<key>``.
+``evaluations.npz`` under its own name, and its mean is logged as ``eval/<key>``. For a policy that blends two
+learners (CAIR's: it keeps the trust of its last action in ``last_trust``), each episode's mean trust is kept the
+same way as ``trust_mean``, logged as ``eval/trust_mean``: how much the evaluated policy followed its teacher's
+learner, evaluation by evaluation.
 
     >>> from sb3_cair.common.evaluation import InfoEvalCallback
     >>> callback = InfoEvalCallback(eval_env, info_keys=("ever_at_goal", "ball_off_table"), log_path="logs/")  # doctest: +SKIP
@@ -28,6 +31,8 @@ from sb3_cair.common.checkpoints import restart_seed
 
 #: Arrays of ``evaluations.npz`` that SB3's EvalCallback writes; further info keys may not take these names.
 SB3_EVALUATION_ARRAYS = ("timesteps", "results", "ep_lengths", "successes")
+#: The array of each evaluation episode's mean trust, for a policy that blends two learners.
+TRUST_KEY = "trust_mean"
 
 
 class InfoEvalCallback(EvalCallback):
@@ -47,7 +52,7 @@ class InfoEvalCallback(EvalCallback):
         super().__init__(eval_env, **kwargs)
         self.eval_seed = eval_seed
         info_keys = tuple(info_keys)
-        taken = [key for key in info_keys if key in SB3_EVALUATION_ARRAYS and key != "successes"]
+        taken = [key for key in info_keys if key in (*SB3_EVALUATION_ARRAYS, TRUST_KEY) and key != "successes"]
         if taken or not all(isinstance(key, str) and key for key in info_keys):
             raise ValueError(
                 f"info_keys must be info key names other than {SB3_EVALUATION_ARRAYS[:3]} (SB3's own arrays), "
@@ -56,11 +61,24 @@ class InfoEvalCallback(EvalCallback):
         self.info_keys = tuple(key for key in dict.fromkeys(info_keys) if key not in ("is_success", "successes"))
         self.evaluations_info: dict[str, list[list[float]]] = {key: [] for key in self.info_keys}
         self._info_buffer: dict[str, list[float]] = {key: [] for key in self.info_keys}
+        self.evaluations_trust: list[list[float]] = []  # per evaluation, each episode's mean trust (blending policies)
+        self._trust_buffer: list[float] = []
+        self._trust_running: dict[int, list[float]] = {}  # per eval env, the trust of each step of its episode
+
+    def _blends(self) -> bool:
+        return self.model is not None and hasattr(self.model.policy, "last_trust")
 
     def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         super()._log_success_callback(locals_, globals_)
+        trust = getattr(self.model.policy, "last_trust", None)
+        if trust is not None:  # the trust of the action this step took, in this eval env
+            self._trust_running.setdefault(int(locals_["i"]), []).append(float(trust[int(locals_["i"])].mean()))
         if not locals_["done"]:
             return
+        if self._blends():
+            self._trust_buffer.append(float(np.mean(self._trust_running.pop(int(locals_["i"]), [np.nan]))))
+            if len(self._trust_buffer) == self.n_eval_episodes:  # logged before EvalCallback dumps the evaluation's line
+                self.logger.record(f"eval/{TRUST_KEY}", float(np.mean(self._trust_buffer)))
         info = locals_["info"]
         for key in self.info_keys:
             if key not in info:
@@ -77,10 +95,15 @@ class InfoEvalCallback(EvalCallback):
         evaluating = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
         if evaluating:
             self._info_buffer = {key: [] for key in self.info_keys}
+            self._trust_buffer, self._trust_running = [], {}
             if self.eval_seed is not None:
                 self.eval_env.seed(restart_seed(self.eval_seed, self.num_timesteps))
         continue_training = super()._on_step()
-        if evaluating and self.log_path is not None and self.info_keys:
+        if evaluating and self._blends():  # (evaluations made before trust was recorded: NaN)
+            missing = len(self.evaluations_timesteps) - 1 - len(self.evaluations_trust)
+            self.evaluations_trust += [[np.nan] * self.n_eval_episodes for _ in range(max(missing, 0))]
+            self.evaluations_trust.append(self._trust_buffer)
+        if evaluating and self.log_path is not None and (self.info_keys or self._blends()):
             for key in self.info_keys:
                 self.evaluations_info[key].append(self._info_buffer[key])
             self._save()
@@ -94,6 +117,7 @@ class InfoEvalCallback(EvalCallback):
             "ep_lengths": self.evaluations_length,
             **({"successes": self.evaluations_successes} if self.evaluations_successes else {}),
             **self.evaluations_info,
+            **({TRUST_KEY: self.evaluations_trust} if self.evaluations_trust else {}),
         }
         np.savez(self.log_path, **arrays)
 
@@ -118,6 +142,8 @@ class InfoEvalCallback(EvalCallback):
             for key in self.info_keys:  # a key the earlier run did not record is NaN there
                 earlier = np.asarray(data[key])[:n] if key in data else np.full((n, self.n_eval_episodes), np.nan)
                 self.evaluations_info[key] = [list(r) for r in earlier]
+            if TRUST_KEY in data:  # (a blending policy's; rows it lacks are filled in at the next evaluation)
+                self.evaluations_trust = [list(r) for r in np.asarray(data[TRUST_KEY])[:n]]
         if self.evaluations_results:
             self.best_mean_reward = max(float(np.mean(r)) for r in self.evaluations_results)
             self.last_mean_reward = float(np.mean(self.evaluations_results[-1]))
