@@ -11,7 +11,8 @@ was chosen here.
 The default was chosen on seeds 0-99; seeds 100-199 confirm it.
 
 With ``--random``, a uniformly random policy instead, on the continuous task and on the default table (what "near
-random" means for a learner's success rate), on the same episodes:
+random" means for a learner's success rate), on the same episodes, on both readings (reading B ends an episode at a
+goal):
 
     python benchmarks/discrete_expert.py --random --out benchmarks/results/random_policy.json
 """
@@ -67,6 +68,8 @@ def random_policy(args: argparse.Namespace) -> None:
     for name, env in [
         ("continuous", gym.make("RobotPushMulti-v0")),
         ("default table", gym.make("RobotPushMultiDiscrete-v0")),
+        ("continuous, reading B", gym.make("RobotPushMultiReach-v0")),
+        ("default table, reading B", gym.make("RobotPushMultiReachDiscrete-v0")),
     ]:
         env.action_space.seed(args.first_seed)
         rows[name] = success(env, lambda obs, env=env: env.action_space.sample(), args.episodes, args.first_seed)
