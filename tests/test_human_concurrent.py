@@ -36,13 +36,27 @@ def _params(model_or_policy) -> th.Tensor:
     return th.cat([p.detach().flatten().clone() for p in policy.parameters()])
 
 
+class HookSeen(BaseCallback):
+    """Records, at each step, the per-step hook the model's instance holds (ConcurrentLearner's locked one, or none)."""
+
+    def __init__(self):
+        super().__init__()
+        self.seen = []
+
+    def _on_step(self) -> bool:
+        self.seen.append(self.model.__dict__.get("_on_step"))
+        return True
+
+
 def test_the_learner_makes_the_updates_owed_and_leaves_the_model_as_it_was(tmp_path):
     model = CAIR("MlpPolicy", silent_ticker(), learning_starts=50, batch_size=16, policy_kwargs=TINY, seed=0)
     before = _params(model)
     learner = ConcurrentLearner(model)
     assert learner.updates_per_step == 1.0 == default_updates_per_step(model)
     steps = StepTimes()
-    learner.learn(250, callback=steps)
+    hooks = HookSeen()
+    learner.learn(250, callback=[steps, hooks])
+    assert hooks.seen == [None] * 250  # SAC's loop has no per-step hook to lock: the actor never waits for one
     stats = learner.stats()
     assert len(steps.times) == 250 and model.num_timesteps == 250
     # Never more than owed (one per step after learning_starts; unpaced, the steps outrun the updates).
@@ -163,7 +177,9 @@ def test_dqn_tamer_acts_epsilon_greedy_from_the_acting_copy():
     model = DQNTAMER("MlpPolicy", env, learning_starts=50, batch_size=16, policy_kwargs=TINY, seed=0,
                      exploration_fraction=0.5)  # fmt: skip
     learner = ConcurrentLearner(model)
-    learner.learn(400)
+    hooks = HookSeen()  # DQN's per-step hook (target network, H's updates) runs under the learner's lock
+    learner.learn(400, callback=hooks)
     assert learner.stats()["updates"] > 0 and model.num_timesteps == 400
-    assert model.exploration_rate < 1.0 and "predict" not in model.__dict__
+    assert len(hooks.seen) == 400 and all(h is not None and h.__name__ == "locked_on_step" for h in hooks.seen)
+    assert model.exploration_rate < 1.0 and "predict" not in model.__dict__ and "_on_step" not in model.__dict__
     assert model.predict(env.observation_space.sample(), deterministic=True)[0] in (0, 1)

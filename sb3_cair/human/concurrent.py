@@ -13,7 +13,10 @@ update: it acts with its own copy of the policy (:attr:`ConcurrentLearner.acting
 per-call state, such as the last action distribution, so two threads cannot share one), into which the learner
 publishes its weights after an update at most every ``publish_every`` seconds, under a lock held for the copy only.
 The replay buffers are shared (the actor appends, the learner samples, as in Hogwild!), and the logger's calls are
-locked. How many updates each step got is measured
+locked. A model whose per-step hook changes its networks (DQN's target update and DQN-TAMER's updates of H, in
+``_on_step``) runs that hook under a lock the learner's updates hold too: gradient clipping over all of a policy's
+parameters in one thread while the other sets H's gradients would corrupt memory. SAC and CAIR have no such hook,
+so their actor takes no lock. How many updates each step got is measured
 (:meth:`ConcurrentLearner.stats`, logged as ``live/updates_per_step``): on a slow machine it falls below the asked
 ratio instead of slowing the robot.
 
@@ -126,6 +129,7 @@ class ConcurrentLearner:
         self.error: BaseException | None = None
         self.learner_seconds = 0.0  # time spent in updates
         self._log_lock = threading.Lock()
+        self._train_lock = threading.Lock()  # the learner's updates, and a per-step hook that changes the networks
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._counted_from: int | None = None
@@ -151,6 +155,14 @@ class ConcurrentLearner:
         self.acting_policy = copy.deepcopy(model.policy)
         # the model's own predict, on the acting copy
         model.predict = self._predict  # type: ignore[method-assign]
+        if type(model)._on_step is not OffPolicyAlgorithm._on_step:  # a per-step hook that changes the networks
+            on_step = model._on_step
+
+            def locked_on_step() -> None:
+                with self._train_lock:
+                    on_step()
+
+            model._on_step = locked_on_step  # type: ignore[method-assign]
         learner = threading.Thread(target=self._learn, name="sb3-cair-learner", daemon=True)
         self._stop.clear()
         self._counted_from = None
@@ -170,6 +182,7 @@ class ConcurrentLearner:
             learner.join()
             model.gradient_steps = gradient_steps
             model.__dict__.pop("predict", None)  # the class's predict again (and nothing of this in a saved model)
+            model.__dict__.pop("_on_step", None)
             if self._locked_logger is not None:
                 for name in LOGGER_METHODS:
                     self._locked_logger.__dict__.pop(name, None)  # the logger's own methods again
@@ -214,7 +227,8 @@ class ConcurrentLearner:
                     self._wake.clear()
                     continue
                 started = time.perf_counter()
-                model.train(gradient_steps=1, batch_size=model.batch_size)
+                with self._train_lock:
+                    model.train(gradient_steps=1, batch_size=model.batch_size)
                 self.learner_seconds += time.perf_counter() - started
                 self.updates += 1
                 if time.perf_counter() - self._published_at >= self.publish_every:
