@@ -1,0 +1,29 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 256
+  - - buffer_size
+    - 1000000
+  - - exploration_final_eps
+    - 0.1
+  - - exploration_fraction
+    - 0.12
+  - - gamma
+    - 0.99
+  - - gradient_steps
+    - -1
+  - - learning_rate
+    - 0.001
+  - - learning_starts
+    - 1000
+  - - monitor_kwargs
+    - dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
+  - - n_timesteps
+    - 100000.0
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(net_arch=[256, 256])
+  - - target_update_interval
+    - 250
+  - - train_freq
+    - 4
