@@ -1,0 +1,25 @@
+!!python/object/apply:collections.OrderedDict
+- - - env_wrapper
+    - - sb3_cair.teachers.DiscreteOracleTeacher
+      - sb3_cair.teachers.SparseFeedback:
+          prob: 0.1
+  - - h_batch_size
+    - 16
+  - - h_buffer_size
+    - 10000
+  - - h_from_start
+    - true
+  - - h_learning_rate
+    - 0.0001
+  - - h_standardize_inputs
+    - true
+  - - h_train_freq
+    - 10
+  - - monitor_kwargs
+    - dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
+  - - n_timesteps
+    - 100000.0
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(net_arch=[256, 256])

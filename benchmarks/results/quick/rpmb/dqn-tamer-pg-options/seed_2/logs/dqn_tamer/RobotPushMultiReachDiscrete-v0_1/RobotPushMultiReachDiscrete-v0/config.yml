@@ -1,0 +1,53 @@
+!!python/object/apply:collections.OrderedDict
+- - - alpha_h
+    - 1.0
+  - - alpha_h_decay
+    - 0.9999
+  - - alpha_q
+    - 1.0
+  - - batch_size
+    - 256
+  - - buffer_size
+    - 1000000
+  - - env_wrapper
+    - - sb3_cair.teachers.PushGoalTeacher
+  - - exploration_final_eps
+    - 0.1
+  - - exploration_fraction
+    - 0.12
+  - - exploration_initial_eps
+    - 0.3
+  - - gamma
+    - 0.99
+  - - gradient_steps
+    - -1
+  - - h_batch_size
+    - 16
+  - - h_buffer_size
+    - 10000
+  - - h_from_start
+    - true
+  - - h_learning_rate
+    - 0.0001
+  - - h_scale
+    - q
+  - - h_standardize_inputs
+    - true
+  - - h_train_freq
+    - 10
+  - - learning_rate
+    - 0.001
+  - - learning_starts
+    - 1000
+  - - monitor_kwargs
+    - dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
+  - - n_timesteps
+    - 100000.0
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(net_arch=[256, 256])
+  - - target_update_interval
+    - 250
+  - - train_freq
+    - 4
