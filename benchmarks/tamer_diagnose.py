@@ -69,37 +69,39 @@ def oracle_for(row: str, env: gym.Env) -> Callable[[np.ndarray], int]:
     return DiscreteOracleTeacher(env, policy="distilled" if "distilled" in row else None).oracle_action
 
 
+def labelled_states(
+    env: gym.Env, act: Callable[[np.ndarray], int], label: Callable[[np.ndarray], int] | None, episodes: int, first_seed: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The states visited acting ``act`` from resets ``first_seed``, ``first_seed + 1``, ..., and ``label``'s action
+    in each (``None``: the action taken there)."""
+    states, labels = [], []
+    for seed in range(first_seed, first_seed + episodes):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            action = int(act(obs))
+            states.append(obs)
+            labels.append(action if label is None else int(label(obs)))
+            obs, _, terminated, truncated, _ = env.step(action)
+            done = terminated or truncated
+    return np.asarray(states, dtype=np.float32), np.asarray(labels)
+
+
 def own_states(model: DQNTAMER, env_id: str, episodes: int, first_seed: int, row: str = "") -> tuple[np.ndarray, np.ndarray]:
     """The states ``model`` visits acting deterministically (as its evaluations) from seeded resets, and the
     action of the row's oracle in each."""
     env = gym.make(env_id)
-    expert = oracle_for(row, env)
-    states, actions = [], []
-    for seed in range(first_seed, first_seed + episodes):
-        obs, _ = env.reset(seed=seed)
-        done = False
-        while not done:
-            states.append(obs)
-            actions.append(int(expert(obs)))
-            obs, _, terminated, truncated, _ = env.step(int(model.predict(obs, deterministic=True)[0]))
-            done = terminated or truncated
-    return np.asarray(states, dtype=np.float32), np.asarray(actions)
+
+    def act(obs: np.ndarray) -> int:
+        return int(model.predict(obs, deterministic=True)[0])
+
+    return labelled_states(env, act, oracle_for(row, env), episodes, first_seed)
 
 
 def expert_states(episodes: int, first_seed: int, env_id: str = "RobotPushMultiDiscrete-v0") -> tuple[np.ndarray, np.ndarray]:
+    """The discrete expert's own states from seeded resets, and its action in each."""
     env = gym.make(env_id)
-    expert = DiscreteRobotPushMultiExpert(env)
-    states, actions = [], []
-    for seed in range(first_seed, first_seed + episodes):
-        obs, _ = env.reset(seed=seed)
-        done = False
-        while not done:
-            action = int(expert(obs))
-            states.append(obs)
-            actions.append(action)
-            obs, _, terminated, truncated, _ = env.step(action)
-            done = terminated or truncated
-    return np.asarray(states, dtype=np.float32), np.asarray(actions)
+    return labelled_states(env, DiscreteRobotPushMultiExpert(env), None, episodes, first_seed)
 
 
 def fit_check(states: np.ndarray, actions: np.ndarray, steps: int, lr: float) -> list[dict]:
@@ -177,6 +179,9 @@ def main() -> None:
     env_id = ENV_IDS[args.task]
     states, actions = expert_states(args.episodes, args.first_seed, env_id)
     rows: dict[str, dict] = {}
+    # the rule each row is scored against, on the expert's states: the expert's own actions, or the distilled net's
+    distilled = oracle_for("distilled", gym.make(env_id))
+    targets = {False: actions, True: np.array([distilled(s) for s in states])}
     for row, cls in ROWS.items():
         for path in sorted(glob.glob(str(Path(args.results) / args.task / row / "seed_*" / "logs" / "*" / "*" / "*.zip"))):
             if Path(path).name != f"{env_id}.zip":
@@ -184,9 +189,8 @@ def main() -> None:
             seed = Path(path).parts[-5]
             model = cls.load(path, buffer_size=1, h_buffer_size=1)
             own = own_states(model, env_id, args.episodes, args.first_seed, row)
-            oracle = oracle_for(row, gym.make(env_id))
             rows[f"{row}/{seed}"] = {
-                **agreement(model, states, np.array([oracle(s) for s in states])),
+                **agreement(model, states, targets["distilled" in row]),
                 "alpha_h_at_end": model.alpha_h,
                 "own_states": {"states": len(own[0]), **agreement(model, *own)},
             }
