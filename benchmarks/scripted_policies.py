@@ -26,7 +26,7 @@ from _common import code_version, write_result
 
 import sb3_cair  # noqa: F401  (registers the tasks)
 from sb3_cair.envs import BALL_INFO_KEYS, RobotPushMultiExpert
-from sb3_cair.envs.discrete import DEFAULT_DIRECTIONS, DEFAULT_MAGNITUDES, displacement_table
+from sb3_cair.envs.discrete import DEFAULT_DIRECTIONS, DEFAULT_MAGNITUDES, displacement_table, nearest_entry
 from sb3_cair.envs.expert import split_flat_observation
 from sb3_cair.teachers import GoalPushTeacher, PushGoalTeacher, PushTeacher
 from sb3_cair.teachers.distilled import shipped_oracle
@@ -89,9 +89,9 @@ def policies(env: gym.Env, seed: int) -> dict[str, Callable[[Any], np.ndarray]]:
         "push in a random direction per episode": StraightPusher(0.6, random_direction=True, seed=seed),
         # the trained-network oracle shipped with the package, as it is and restricted to the discrete ids' table
         "distilled oracle": oracle,
-        "distilled oracle, nearest entry of the 17-action table": lambda obs: TABLE[
-            np.argmin(np.linalg.norm(TABLE - np.clip(oracle(obs), -1, 1), axis=1))
-        ].astype(np.float32),
+        "distilled oracle, nearest entry of the 17-action table": lambda obs: TABLE[nearest_entry(TABLE, oracle(obs))].astype(
+            np.float32
+        ),
     }
 
 

@@ -86,10 +86,15 @@ class DiscreteDisplacements(gym.ActionWrapper, gym.utils.RecordConstructorArgs):
 
     def nearest(self, continuous: np.ndarray) -> np.ndarray | int:
         """The index of the table entry closest to a continuous action (or to each of a batch), clipped to [-1, 1]."""
-        continuous = np.clip(np.asarray(continuous, dtype=np.float32), -1.0, 1.0)
-        distances = np.linalg.norm(continuous[..., None, :] - self.table, axis=-1)
-        index = np.argmin(distances, axis=-1)
-        return int(index) if np.ndim(index) == 0 else index
+        return nearest_entry(self.table, continuous)
+
+
+def nearest_entry(table: np.ndarray, continuous: np.ndarray) -> np.ndarray | int:
+    """The index of ``table``'s entry closest to a continuous action (or to each of a batch), clipped to [-1, 1]."""
+    continuous = np.clip(np.asarray(continuous, dtype=np.float32), -1.0, 1.0)
+    distances = np.linalg.norm(continuous[..., None, :] - table, axis=-1)
+    index = np.argmin(distances, axis=-1)
+    return int(index) if np.ndim(index) == 0 else index
 
 
 def _find_discretizer(env: gym.Env) -> DiscreteDisplacements:
