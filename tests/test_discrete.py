@@ -117,21 +117,28 @@ def test_the_restricted_expert_pushes_the_ball_to_a_goal():
         DiscreteRobotPushMultiExpert(gym.make("RobotPushMulti-v0"))
 
 
-def test_discrete_oracle_approves_exactly_the_experts_action():
-    env = DiscreteOracleTeacher(gym.make("RobotPushMultiDiscrete-v0"))
-    expert = DiscreteRobotPushMultiExpert(env)
+def assert_approves_exactly(env, best, steps, seed):
+    """Half the steps take ``best(obs)``, half a random action: the oracle says +1 on exactly the first. Returns the
+    best actions seen."""
     rng = np.random.default_rng(0)
-    obs, _ = env.reset(seed=1)
-    said = []
-    for _ in range(60):
-        best = expert(obs)
-        action = best if rng.random() < 0.5 else int(rng.integers(17))
+    obs, _ = env.reset(seed=seed)
+    said, bests = [], set()
+    for _ in range(steps):
+        right = best(obs)
+        bests.add(right)
+        action = right if rng.random() < 0.5 else int(rng.integers(17))
         obs, _, terminated, truncated, info = env.step(action)
-        assert info["feedback"] == (1 if action == best else -1)
+        assert info["feedback"] == (1 if action == right else -1)
         said.append(info["feedback"])
         if terminated or truncated:
             obs, _ = env.reset()
     assert set(said) == {-1, 1}
+    return bests
+
+
+def test_discrete_oracle_approves_exactly_the_experts_action():
+    env = DiscreteOracleTeacher(gym.make("RobotPushMultiDiscrete-v0"))
+    assert_approves_exactly(env, DiscreteRobotPushMultiExpert(env), steps=60, seed=1)
 
 
 def test_sparse_discrete_oracle_and_a_continuous_teacher_inside_the_wrapper():
@@ -162,21 +169,13 @@ def test_the_shipped_distilled_oracle_teaches_both_action_spaces(tmp_path):
     net = shipped_oracle()
     env = DiscreteOracleTeacher(gym.make("RobotPushMultiReachDiscrete-v0"), policy="distilled")
     table = env.get_wrapper_attr("table")
-    rng = np.random.default_rng(0)
-    obs, _ = env.reset(seed=3)
-    said, best_actions = [], set()
-    for _ in range(80):
+
+    def nearest_to_the_net(obs):
         continuous = net(obs)
         assert continuous.shape == (2,) and np.all(np.abs(continuous) <= 1)
-        best = int(np.argmin(np.linalg.norm(table - continuous, axis=1)))
-        best_actions.add(best)
-        action = best if rng.random() < 0.5 else int(rng.integers(17))
-        obs, _, terminated, truncated, info = env.step(action)
-        assert info["feedback"] == (1 if action == best else -1)
-        said.append(info["feedback"])
-        if terminated or truncated:
-            obs, _ = env.reset()
-    assert set(said) == {-1, 1} and len(best_actions) > 1
+        return int(np.argmin(np.linalg.norm(table - continuous, axis=1)))
+
+    assert len(assert_approves_exactly(env, nearest_to_the_net, steps=80, seed=3)) > 1
     continuous_env = OracleTeacher(gym.make("RobotPushMulti-v0"), policy="distilled", tolerance=0.0)
     obs, _ = continuous_env.reset(seed=0)
     assert continuous_env.step(net(obs))[4]["feedback"] == 1  # its own action, exactly
