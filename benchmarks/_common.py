@@ -10,7 +10,7 @@ from typing import Any
 
 from runner.version import code_version
 
-__all__ = ["code_version", "cpu_name", "machine", "write_result"]
+__all__ = ["code_version", "cpu_name", "load_cair_to_act", "machine", "write_result"]
 
 
 def cpu_name() -> str:
@@ -37,3 +37,11 @@ def write_result(path: str, result: dict[str, Any], show: list[str]) -> None:
     with open(path, "w") as f:
         json.dump(result, f, indent=2)
     print(json.dumps({k: result[k] for k in show}, indent=2))
+
+
+def load_cair_to_act(model_path: Any, env: Any) -> Any:
+    """A saved CAIR model that only acts: loaded with its env (a model trained with ``HerReplayBuffer`` needs one to
+    load), on the CPU, with no room for replay."""
+    from sb3_cair import CAIR
+
+    return CAIR.load(model_path, env=env, device="cpu", buffer_size=1, teach_buffer_size=1)

@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _common import write_result
+from _common import load_cair_to_act, write_result
 
 ACTORS = ("blend", "teach", "env")
 TRUST_BINS = np.linspace(0.0, 1.0, 21)
@@ -273,12 +273,9 @@ def main(argv: list[str] | None = None) -> int:
 
     import torch as th
 
-    from sb3_cair import CAIR
-
     th.set_num_threads(1)
     env = make_env(env_id, hyperparams)
-    # with the env (a model trained with HerReplayBuffer needs one to load) and no room for replay: it only acts
-    model = CAIR.load(model_path, env=env, device="cpu", buffer_size=1, teach_buffer_size=1)
+    model = load_cair_to_act(model_path, env)
     normalize = load_normalizer(model_path)
     result = diagnose(model, env, args.episodes, args.seed, normalize)
     env.close()

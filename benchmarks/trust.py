@@ -19,7 +19,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from _common import write_result
+from _common import load_cair_to_act, write_result
 
 
 def cair_cells(results: Path) -> list[tuple[dict, Path]]:
@@ -45,11 +45,9 @@ def measure(model_path: Path, env_id: str, steps: int, seed: int) -> dict[str, f
     import torch as th
 
     import sb3_cair.envs  # noqa: F401  (registers Robot Push Multi)
-    from sb3_cair import CAIR
 
     env = gym.make(env_id)
-    # with the env (a model trained with HerReplayBuffer needs one to load) and no room for replay: it only acts
-    model = CAIR.load(model_path, env=env, device="cpu", buffer_size=1, teach_buffer_size=1)
+    model = load_cair_to_act(model_path, env)
     obs, _ = env.reset(seed=seed)
     deltas, gaps, stds, episodes = [], [], [], 1
     for _ in range(steps):
