@@ -12,7 +12,9 @@ steps the teacher approves (+1), and on Robot Push Multi the share of steps with
 episodes that bring the ball to a goal at any time, that lose it off the table, and the mean steps it spends at a goal
 (``steps_at_goal_mean``). Along the blend's trajectories: the trust per action
 dimension (histogram), the share of dimensions at ``kappa``, and how far each learner's pre-squash mean sits
-from zero (``|mu| > 2`` is deep in tanh's flat region, where actions near the bound barely differ).
+from zero (``|mu| > 2`` is deep in tanh's flat region, where actions near the bound barely differ), and both
+learners' own estimates there (``learners``: each critic's mean value of its actor's deterministic action and the
+entropy coefficients; a critic outside the range the rewards allow has diverged).
 Writes ``diagnosis.json`` and ``diagnosis.png`` next to the model (or to ``--out``).
 """
 
@@ -69,6 +71,23 @@ def learner_means(model: Any, obs: Any) -> tuple[np.ndarray, np.ndarray, np.ndar
     return mean_env.cpu().numpy()[0], mean_teach.cpu().numpy()[0], delta.cpu().numpy()[0]
 
 
+def learner_readings(model: Any, visited: list[Any]) -> dict[str, float]:
+    """Both learners' own estimates on the states visited (InfoEvalCallback's readings, ``LEARNER_READINGS``): each
+    critic's mean value of its actor's deterministic action, and the entropy coefficients. A critic outside the
+    range the task's rewards allow has diverged."""
+    from sb3_cair.common.evaluation import deterministic_q, entropy_coefficient_value
+
+    first = visited[0]
+    batch = {k: np.stack([o[k] for o in visited]) for k in first} if isinstance(first, dict) else np.stack(visited)
+    observations, _ = model.policy.obs_to_tensor(batch)
+    return {
+        "q_mean": deterministic_q(model.actor, model.critic, observations),
+        "teach_q_mean": deterministic_q(model.teach_actor, model.teach_critic, observations),
+        "ent_coef": entropy_coefficient_value(model, ("log_ent_coef", "ent_coef_tensor")),
+        "teach_ent_coef": entropy_coefficient_value(model, ("teach_log_ent_coef", "teach_ent_coef_tensor")),
+    }
+
+
 def rollouts(
     act: Callable[[Any], np.ndarray],
     env: Any,
@@ -87,13 +106,14 @@ def rollouts(
     steps = approved = spoken = contact = 0
     successes, reached, returns, lengths = [], [], [], []
     ball: dict[str, list[float]] = {"ball_off_table": [], "steps_at_goal": []}  # what the task's info says at the end
-    deltas, means_env, means_teach = [], [], []
+    deltas, means_env, means_teach, visited = [], [], [], []
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
         done, total, ever_at_goal, info, started = False, 0.0, False, {}, steps
         while not done:
             if model is not None:
-                mean_env, mean_teach, delta = learner_means(model, normalize(obs) if normalize else obs)
+                visited.append(normalize(obs) if normalize else obs)
+                mean_env, mean_teach, delta = learner_means(model, visited[-1])
                 means_env.append(mean_env)
                 means_teach.append(mean_teach)
                 deltas.append(delta)
@@ -129,6 +149,8 @@ def rollouts(
         result["ever_at_goal_frac"] = float(np.mean(reached))
         result["ball_off_table_frac"] = float(np.mean(ball["ball_off_table"]))
         result["steps_at_goal_mean"] = float(np.mean(ball["steps_at_goal"]))
+    if visited:
+        result["learners"] = learner_readings(model, visited)
     if deltas:
         delta, mean_env, mean_teach = np.array(deltas), np.abs(means_env), np.abs(means_teach)
         result["trust"] = {

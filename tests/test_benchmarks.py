@@ -139,6 +139,11 @@ def test_diagnosis_counts_what_the_teacher_says_and_kappa_zero_blend_is_env():
     assert result["teach"]["steps"] == steps == 200
     assert result["teach"]["approved_frac"] == approved / steps
     assert np.isclose(sum(result["blend"]["trust"]["histogram_per_dim"][0]), 200)
+    # both learners' own estimates on the blend's states: two critics, Teach's entropy coefficient as set
+    learners = result["blend"]["learners"]
+    assert learners["teach_ent_coef"] == pytest.approx(model.teach_ent_coef) and learners["ent_coef"] == 1.0
+    assert np.isfinite(learners["q_mean"]) and learners["q_mean"] != learners["teach_q_mean"]
+    assert "learners" not in result["teach"]  # (the blend's trajectories only)
 
 
 def test_diagnosis_acts_on_normalized_observations_when_given_a_normalizer():

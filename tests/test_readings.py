@@ -170,6 +170,11 @@ def test_info_eval_callback_records_the_ball_and_resumes(tmp_path):
     for key in ("successes", "ever_at_goal", "steps_at_goal", "ball_off_table"):
         assert saved[key].shape == (3, 3)
     assert "is_success" not in saved and "trust_mean" not in saved  # SAC blends nothing
+    # the learner's own estimates, one per evaluation: SAC's critic and entropy coefficient, no Teach
+    assert saved["q_mean"].shape == (3,) and saved["ent_coef"].shape == (3,)
+    assert "teach_q_mean" not in saved and "teach_ent_coef" not in saved
+    assert np.all(saved["ent_coef"] > 0.0) and saved["ent_coef"][0] != saved["ent_coef"][-1]  # learned, moving
+    assert np.isfinite(saved["q_mean"]).all()
     assert np.all(saved["ever_at_goal"] >= saved["successes"])  # reading B: success means the ball was at a goal
     np.testing.assert_array_equal(saved["steps_at_goal"], saved["successes"])  # it ends on the first step there
     assert np.all(np.isin(saved["ball_off_table"], [0.0, 1.0]))
@@ -182,6 +187,51 @@ def test_info_eval_callback_records_the_ball_and_resumes(tmp_path):
         assert list(data["timesteps"]) == [100, 200, 400]
         np.testing.assert_array_equal(data["ever_at_goal"][:2], saved["ever_at_goal"][:2])
         assert data["ball_off_table"].shape == (3, 3)
+        np.testing.assert_array_equal(data["q_mean"][:2], saved["q_mean"][:2])
+        assert data["q_mean"].shape == data["ent_coef"].shape == (3,)
+
+
+def test_reading_the_learners_leaves_training_unchanged(tmp_path):
+    """The critics' readings take no random numbers: SAC trained with InfoEvalCallback ends with the parameters it
+    has with SB3's own EvalCallback. And q_mean is the critic's value of the actor's action on the states the
+    evaluation visited (an untrained SAC, so that the evaluated networks are the final ones)."""
+    import torch as th
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    from sb3_cair.common.checkpoints import restart_seed
+
+    def make():
+        return Monitor(gym.make("RobotPushMultiReach-v0"), info_keywords=BALL_INFO_KEYS)
+
+    def train(callback_class, learning_starts=50, **kwargs):
+        eval_env = make_vec_env(make, n_envs=1, seed=5)
+        folder = tmp_path / f"{callback_class.__name__}_{learning_starts}"
+        callback = callback_class(eval_env, n_eval_episodes=2, eval_freq=100, log_path=str(folder), verbose=0, **kwargs)
+        model = SAC("MlpPolicy", make_vec_env(make, n_envs=1, seed=0), learning_starts=learning_starts,
+                    batch_size=32, policy_kwargs=SMALL, seed=0)  # fmt: skip
+        return model.learn(200, callback=callback), folder / "evaluations.npz"
+
+    ours, _ = train(InfoEvalCallback, info_keys=BALL_INFO_KEYS)
+    sb3, _ = train(EvalCallback)
+    for name, value in ours.policy.state_dict().items():
+        assert th.equal(value, sb3.policy.state_dict()[name]), name
+
+    untrained, evaluations = train(InfoEvalCallback, learning_starts=10**6, info_keys=BALL_INFO_KEYS, eval_seed=3)
+    eval_env = make_vec_env(make, n_envs=1, seed=5)
+    eval_env.seed(restart_seed(3, 200))  # the last evaluation's episodes, as the callback seeded them
+    obs, visited, episodes = eval_env.reset(), [], 0
+    while episodes < 2:
+        visited.append(obs[0])
+        obs, _, done, _ = eval_env.step(untrained.predict(obs, deterministic=True)[0])
+        episodes += int(done[0])
+    observations = th.as_tensor(np.stack(visited))
+    with th.no_grad():
+        actions = untrained.actor(observations, deterministic=True)
+        expected = float(th.cat(untrained.critic(observations, actions), 1).min(1).values.mean())
+    with np.load(evaluations) as data:
+        assert data["q_mean"].shape == (2,)
+        assert data["q_mean"][-1] == pytest.approx(expected, rel=1e-5)
+        assert data["ent_coef"][-1] == pytest.approx(float(th.exp(untrained.log_ent_coef.detach())))
 
 
 def test_info_eval_callback_records_cairs_trust_per_episode(tmp_path):
@@ -202,6 +252,11 @@ def test_info_eval_callback_records_cairs_trust_per_episode(tmp_path):
     with np.load(tmp_path / "evaluations.npz") as data:
         trust = data["trust_mean"]
     assert trust.shape == (2, 3) and np.all((trust >= 0.0) & (trust <= 0.5)) and trust.max() > 0.0
+    with np.load(tmp_path / "evaluations.npz") as data:  # both learners' estimates, Teach's coefficient fixed
+        for key in ("q_mean", "ent_coef", "teach_q_mean", "teach_ent_coef"):
+            assert data[key].shape == (2,) and np.isfinite(data[key]).all(), key
+        np.testing.assert_allclose(data["teach_ent_coef"], model.teach_ent_coef)
+        assert not np.allclose(data["q_mean"], data["teach_q_mean"])  # two critics, not one read twice
     resumed = InfoEvalCallback(eval_env, info_keys=BALL_INFO_KEYS, n_eval_episodes=3, eval_freq=100,
                                log_path=str(tmp_path / "resumed"), verbose=0)  # fmt: skip
     assert resumed.resume(tmp_path / "evaluations.npz", up_to_timesteps=100) == 1

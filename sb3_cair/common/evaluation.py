@@ -10,6 +10,13 @@ learners (CAIR's: it keeps the trust of its last action in ``last_trust``), each
 same way as ``trust_mean``, logged as ``eval/trust_mean``: how much the evaluated policy followed its teacher's
 learner, evaluation by evaluation.
 
+For an actor-critic (SAC, TD3, CAIR) each evaluation also reads the learners' own estimates, one number per
+evaluation (an array of shape (evaluations,)): ``q_mean``, the mean over the states the evaluation visited of the
+critic's value of its actor's deterministic action (the lower of twin critics, as SB3's targets take it), and
+``ent_coef``, SAC's entropy coefficient; for CAIR ``teach_q_mean`` and ``teach_ent_coef`` are Teach's. A critic
+whose values leave the range the task's rewards allow (on Robot Push Multi, -1 a step: between -1/(1 - gamma) and
+0) has diverged, whatever the success says. Reading them takes no random numbers: training is unchanged.
+
     >>> from sb3_cair.common.evaluation import InfoEvalCallback
     >>> callback = InfoEvalCallback(eval_env, info_keys=("ever_at_goal", "ball_off_table"), log_path="logs/")  # doctest: +SKIP
 
@@ -25,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch as th
 from stable_baselines3.common.callbacks import EvalCallback
 
 from sb3_cair.common.checkpoints import restart_seed
@@ -33,6 +41,31 @@ from sb3_cair.common.checkpoints import restart_seed
 SB3_EVALUATION_ARRAYS = ("timesteps", "results", "ep_lengths", "successes")
 #: The array of each evaluation episode's mean trust, for a policy that blends two learners.
 TRUST_KEY = "trust_mean"
+#: The arrays of the learners' own estimates, one value per evaluation: (key, actor, critic, entropy coefficient),
+#: read where the model has them (see the module docstring).
+LEARNER_READINGS = (
+    ("q_mean", "actor", "critic", None),
+    ("ent_coef", None, None, ("log_ent_coef", "ent_coef_tensor")),
+    ("teach_q_mean", "teach_actor", "teach_critic", None),
+    ("teach_ent_coef", None, None, ("teach_log_ent_coef", "teach_ent_coef_tensor")),
+)
+LEARNER_KEYS = tuple(reading[0] for reading in LEARNER_READINGS)
+
+
+def deterministic_q(actor: Any, critic: Any, observations: Any) -> float:
+    """Mean over ``observations`` (a batch, as the policy takes it) of the lower twin critic's value of the actor's
+    deterministic action; no gradients and no random numbers."""
+    with th.no_grad():
+        actions = actor(observations, deterministic=True) if hasattr(actor, "action_dist") else actor(observations)
+        return float(th.cat(critic(observations, actions), dim=1).min(dim=1).values.mean())
+
+
+def entropy_coefficient_value(model: Any, names: tuple[str, str]) -> float | None:
+    """A SAC-type learner's entropy coefficient (learned: ``exp(log_ent_coef)``; fixed: the tensor), or None."""
+    log_value, fixed = (getattr(model, name, None) for name in names)
+    if log_value is not None:
+        return float(th.exp(log_value.detach()).mean())
+    return float(fixed) if fixed is not None else None
 
 
 class InfoEvalCallback(EvalCallback):
@@ -52,7 +85,8 @@ class InfoEvalCallback(EvalCallback):
         super().__init__(eval_env, **kwargs)
         self.eval_seed = eval_seed
         info_keys = tuple(info_keys)
-        taken = [key for key in info_keys if key in (*SB3_EVALUATION_ARRAYS, TRUST_KEY) and key != "successes"]
+        reserved = (*SB3_EVALUATION_ARRAYS, TRUST_KEY, *LEARNER_KEYS)
+        taken = [key for key in info_keys if key in reserved and key != "successes"]
         if taken or not all(isinstance(key, str) and key for key in info_keys):
             raise ValueError(
                 f"info_keys must be info key names other than {SB3_EVALUATION_ARRAYS[:3]} (SB3's own arrays), "
@@ -64,12 +98,52 @@ class InfoEvalCallback(EvalCallback):
         self.evaluations_trust: list[list[float]] = []  # per evaluation, each episode's mean trust (blending policies)
         self._trust_buffer: list[float] = []
         self._trust_running: dict[int, list[float]] = {}  # per eval env, the trust of each step of its episode
+        self.evaluations_learners: dict[str, list[float]] = {}  # per reading the model has, one value per evaluation
+        self._visited: list[Any] = []  # the states this evaluation acted in, for the critics' readings
 
     def _blends(self) -> bool:
         return self.model is not None and hasattr(self.model.policy, "last_trust")
 
+    def _readings(self) -> list[tuple[str, str | None, str | None, tuple[str, str] | None]]:
+        """The learner readings the model has (``LEARNER_READINGS``)."""
+        model = self.model
+        return [
+            reading
+            for reading in LEARNER_READINGS
+            if (
+                reading[1] is not None
+                and getattr(model, reading[1], None) is not None
+                and getattr(model, reading[2], None) is not None
+            )  # type: ignore[arg-type]
+            or (reading[3] is not None and entropy_coefficient_value(model, reading[3]) is not None)
+        ]
+
+    def _read_learners(self) -> dict[str, float]:
+        """Each reading of the model on the states this evaluation visited."""
+        values: dict[str, float] = {}
+        for key, actor, critic, ent_coef in self._readings():
+            if ent_coef is not None:
+                values[key] = entropy_coefficient_value(self.model, ent_coef)  # type: ignore[assignment]
+            elif self._visited:
+                first = self._visited[0]
+                batch = (
+                    {name: np.stack([obs[name] for obs in self._visited]) for name in first}
+                    if isinstance(first, dict)
+                    else np.stack(self._visited)
+                )
+                observations, _ = self.model.policy.obs_to_tensor(batch)
+                values[key] = deterministic_q(getattr(self.model, actor), getattr(self.model, critic), observations)  # type: ignore[arg-type]
+            else:
+                values[key] = float("nan")
+        return values
+
     def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         super()._log_success_callback(locals_, globals_)
+        observations, i = locals_.get("observations"), int(locals_["i"])
+        if observations is not None:  # the state the step acted in (as the policy was given it)
+            self._visited.append(
+                {k: v[i] for k, v in observations.items()} if isinstance(observations, dict) else observations[i]
+            )
         trust = getattr(self.model.policy, "last_trust", None)
         if trust is not None:  # the trust of the action this step took, in this eval env
             self._trust_running.setdefault(int(locals_["i"]), []).append(float(trust[int(locals_["i"])].mean()))
@@ -95,15 +169,24 @@ class InfoEvalCallback(EvalCallback):
         evaluating = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
         if evaluating:
             self._info_buffer = {key: [] for key in self.info_keys}
-            self._trust_buffer, self._trust_running = [], {}
+            self._trust_buffer, self._trust_running, self._visited = [], {}, []
             if self.eval_seed is not None:
                 self.eval_env.seed(restart_seed(self.eval_seed, self.num_timesteps))
         continue_training = super()._on_step()
+        if evaluating:
+            readings = self._read_learners()
+            done_before = len(self.evaluations_timesteps) - 1  # (evaluations made before a reading was kept: NaN)
+            for key, value in readings.items():
+                kept = self.evaluations_learners.setdefault(key, [])
+                kept += [float("nan")] * max(done_before - len(kept), 0)
+                kept.append(value)
+                self.logger.record(f"eval/{key}", value)
+            self._visited = []
         if evaluating and self._blends():  # (evaluations made before trust was recorded: NaN)
             missing = len(self.evaluations_timesteps) - 1 - len(self.evaluations_trust)
             self.evaluations_trust += [[np.nan] * self.n_eval_episodes for _ in range(max(missing, 0))]
             self.evaluations_trust.append(self._trust_buffer)
-        if evaluating and self.log_path is not None and (self.info_keys or self._blends()):
+        if evaluating and self.log_path is not None and (self.info_keys or self._blends() or self.evaluations_learners):
             for key in self.info_keys:
                 self.evaluations_info[key].append(self._info_buffer[key])
             self._save()
@@ -118,6 +201,7 @@ class InfoEvalCallback(EvalCallback):
             **({"successes": self.evaluations_successes} if self.evaluations_successes else {}),
             **self.evaluations_info,
             **({TRUST_KEY: self.evaluations_trust} if self.evaluations_trust else {}),
+            **self.evaluations_learners,
         }
         np.savez(self.log_path, **arrays)
 
@@ -144,6 +228,9 @@ class InfoEvalCallback(EvalCallback):
                 self.evaluations_info[key] = [list(r) for r in earlier]
             if TRUST_KEY in data:  # (a blending policy's; rows it lacks are filled in at the next evaluation)
                 self.evaluations_trust = [list(r) for r in np.asarray(data[TRUST_KEY])[:n]]
+            for key in LEARNER_KEYS:  # (the same)
+                if key in data:
+                    self.evaluations_learners[key] = [float(v) for v in np.asarray(data[key])[:n]]
         if self.evaluations_results:
             self.best_mean_reward = max(float(np.mean(r)) for r in self.evaluations_results)
             self.last_mean_reward = float(np.mean(self.evaluations_results[-1]))
