@@ -19,7 +19,7 @@ from tests.conftest import SMALL, InfoEnv, taught_pendulum
 def test_defaults_are_the_papers():
     model = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL)
     assert model.policy.trust_measure == "kl" and model.policy.trust_filter is None
-    assert model.teach_bc_coef == 0.0 and model.teach_updates_per_feedback is None
+    assert model.teach_bc_coef == 0.0 and model.teach_updates_per_feedback is None and model.env_bc_coef == 0.0
 
 
 @pytest.mark.parametrize(
@@ -30,6 +30,9 @@ def test_defaults_are_the_papers():
         (dict(teach_bc_coef="much"), "teach_bc_coef"),
         (dict(teach_bc_coef=float("nan")), "teach_bc_coef"),
         (dict(teach_bc_coef=float("inf")), "teach_bc_coef"),
+        (dict(env_bc_coef=-1.0), "env_bc_coef"),
+        (dict(env_bc_coef="some"), "env_bc_coef"),
+        (dict(env_bc_coef=float("nan")), "env_bc_coef"),
         (dict(teach_updates_per_feedback=0), "teach_updates_per_feedback"),
         (dict(teach_updates_per_feedback=-1), "teach_updates_per_feedback"),
         (dict(teach_updates_per_feedback="often"), "teach_updates_per_feedback"),
@@ -132,6 +135,49 @@ def test_bc_term_pulls_teach_towards_approved_actions_and_touches_nothing_else()
     for name, params in others.items():
         assert all(th.equal(a, b) for a, b in zip(params, getattr(model, name).parameters(), strict=True)), name
     assert model.logger.name_to_value["train/teach_bc_loss"] < 0.05
+
+
+def test_env_bc_term_pulls_env_towards_the_buffers_actions_and_touches_nothing_else():
+    """env_bc_coef: Env's actor moves towards the actions its buffer holds (all of them, whatever the feedback), and
+    only Env's actor moves."""
+    one_dim = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    env = CallableTeacher(InfoEnv(info_fn=lambda t: {}, action_space=one_dim), lambda *a: -1)
+    model = CAIR("MlpPolicy", env, batch_size=64, env_bc_coef=1.0, policy_kwargs=SMALL, seed=0)
+    model.set_logger(configure(None, [""]))
+    rng = np.random.default_rng(0)
+    for _ in range(512):  # the blend took -0.7 everywhere (Teach's advice, say), whatever Env's actor would
+        obs = rng.uniform(-1, 1, (1, 3)).astype(np.float32)
+        model.replay_buffer.add(obs, obs, np.array([[-0.7]], dtype=np.float32), np.array([0.0]), np.array([False]), [{}])
+    obs_t, _ = model.policy.obs_to_tensor(rng.uniform(-1, 1, (32, 3)).astype(np.float32))
+
+    def env_action():
+        with th.no_grad():
+            return model.actor(obs_t, deterministic=True).numpy()
+
+    names = ("teach_actor", "critic", "teach_critic")
+    others = {name: [p.clone() for p in getattr(model, name).parameters()] for name in names}
+    before = np.abs(env_action() + 0.7).mean()
+    model._train_env_towards_taken(200, 64)
+    after = np.abs(env_action() + 0.7).mean()
+    assert before > 0.3 and after < 0.1, (before, after)
+    for name, params in others.items():
+        assert all(th.equal(a, b) for a, b in zip(params, getattr(model, name).parameters(), strict=True)), name
+    assert 0.0 < model.logger.name_to_value["train/bc_loss"] < before**2  # (the mean over the 200 steps)
+
+
+def test_env_bc_term_off_changes_nothing_and_on_runs_in_training(tmp_path):
+    def trained(**kwargs):
+        model = CAIR("MlpPolicy", taught_pendulum(), learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=0,
+                     **kwargs)  # fmt: skip
+        return model.learn(300)
+
+    default, off, on = trained(), trained(env_bc_coef=0.0), trained(env_bc_coef=0.5)
+    for name, value in default.policy.state_dict().items():
+        assert th.equal(value, off.policy.state_dict()[name]), name
+    assert "train/bc_loss" in on.logger.name_to_value and "train/bc_loss" not in default.logger.name_to_value
+    assert not th.equal(on.actor.mu.weight, default.actor.mu.weight)
+    on.save(tmp_path / "m")
+    assert CAIR.load(tmp_path / "m").env_bc_coef == 0.5
 
 
 def test_bc_term_runs_in_training():

@@ -47,6 +47,7 @@ from sb3_cair.cair.teach import (
     setup_teach,
     teach_learner,
     train_towards_approved,
+    train_towards_taken,
 )
 from sb3_cair.common.collect import FeedbackCollector, merge_policy_options, resolve_policy
 from sb3_cair.common.feedback import FEEDBACK_KEY
@@ -109,6 +110,10 @@ class CAIR(FeedbackCollector, SAC):
     :param consistency_prior: ``None`` (the paper's, default) or a number ``n0 > 0``: ``kappa`` is scaled by
         ``max(0, 2C - 1)``, with ``C`` Policy Shaping's consistency of the teacher with Env's critic, starting at 1
         with ``n0`` virtual agreeing transitions (not in the paper; :class:`~sb3_cair.cair.teach.TeacherConsistency`)
+    :param env_bc_coef: weight of a term (not in the paper; 0, the default, turns it off) that keeps Env's
+        deterministic action near the actions of its buffer (the blend's, mostly Teach's), on the scale of SAC's
+        actor loss as in TD3+BC: Env learns from transitions its own actor did not choose, where its critic can
+        extrapolate to its actor's actions and diverge; see :func:`~sb3_cair.cair.teach.train_towards_taken`
     :param teach_learning_rate: Teach learner's learning rate (float or schedule)
     :param teach_buffer_size: size of the Teach learner's replay buffer (feedback transitions only)
     :param teach_gamma: the Teach learner's discount factor
@@ -147,6 +152,7 @@ class CAIR(FeedbackCollector, SAC):
     teach_gamma: float
     teach_ent_coef: str | float
     teach_bc_coef: float
+    env_bc_coef: float
     teach_updates_per_feedback: float | None
     engagement_window: int | None
     consistency_prior: float | None
@@ -190,6 +196,7 @@ class CAIR(FeedbackCollector, SAC):
         trust_filter: str | None = None,
         engagement_window: int | None = None,
         consistency_prior: float | None = None,
+        env_bc_coef: float = 0.0,
         teach_learning_rate: float | Schedule = 1e-3,
         teach_buffer_size: int = 100_000,
         teach_gamma: float = 0.99,
@@ -218,7 +225,7 @@ class CAIR(FeedbackCollector, SAC):
             teach_learning_rate=teach_learning_rate, teach_buffer_size=teach_buffer_size, teach_gamma=teach_gamma,
             teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef,
             teach_updates_per_feedback=teach_updates_per_feedback, engagement_window=engagement_window,
-            consistency_prior=consistency_prior,
+            consistency_prior=consistency_prior, env_bc_coef=env_bc_coef,
         )  # fmt: skip
         self._init_feedback(feedback_key, feedback_horizon)  # checked before SB3 builds anything
 
@@ -348,10 +355,14 @@ class CAIR(FeedbackCollector, SAC):
     _teach_learner = teach_learner
     #: Teach's actor steps on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over approved transitions
     _train_teach_towards_approved = train_towards_approved
+    #: Env's actor steps on ``env_bc_coef * mean|Q_env| * ||pi_env(s) - a||^2`` over Env's buffer
+    _train_env_towards_taken = train_towards_taken
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         # Env learner: SAC's update on the Env buffer (environment reward).
         super().train(gradient_steps, batch_size)
+        if self.env_bc_coef > 0.0:
+            self._train_env_towards_taken(gradient_steps, batch_size)
         if self._consistency is not None:  # the teacher's consistency with Env's critic after its update
             self.policy.consistency_scale = self._consistency.update(self)
             self.logger.record("train/teacher_consistency", self._consistency.consistency)

@@ -175,31 +175,56 @@ class TeachSchedule:
         return steps
 
 
+def train_towards_buffer(
+    model: CAIR, learner: str, coef: float, gradient_steps: int, batch_size: int, approved_only: bool
+) -> None:
+    """
+    ``gradient_steps`` steps of a learner's actor on ``coef * mean|Q| * ||pi(s) - a||^2`` over batches from its
+    buffer (``approved_only``: over their approved transitions, feedback +1), as TD3+BC's actor term. ``mean|Q|``
+    (the learner's critic on that batch, not differentiated, at least 1) puts the term on the scale of SAC's actor
+    loss whatever the discount is. ``learner``: ``"teach"`` (Teach's networks and buffer) or ``"env"``.
+    """
+    prefix = "teach_" if learner == "teach" else ""
+    actor, critic = getattr(model, f"{prefix}actor"), getattr(model, f"{prefix}critic")
+    buffer = model.teach_buffer if learner == "teach" else model.replay_buffer
+    assert buffer is not None, "The replay buffer is not defined"
+    losses = []
+    for _ in range(gradient_steps):
+        data = buffer.sample(batch_size, env=model._vec_normalize_env)
+        chosen = data.rewards.flatten() > 0 if approved_only else th.ones_like(data.rewards.flatten(), dtype=th.bool)
+        if not bool(chosen.any()):
+            continue
+        with th.no_grad():
+            q_values = th.cat(critic(data.observations, data.actions), dim=1)
+            scale = q_values.abs().mean().clamp_min(1.0)
+        actions_pi = actor(data.observations, deterministic=True)
+        squared_error = ((actions_pi - data.actions) ** 2).sum(dim=1)
+        loss = coef * scale * squared_error[chosen].mean()
+        actor.optimizer.zero_grad()
+        loss.backward()
+        actor.optimizer.step()
+        losses.append(float(squared_error[chosen].mean().detach()))
+    if losses:
+        model.logger.record(f"train/{prefix}bc_loss", float(np.mean(losses)))
+
+
 def train_towards_approved(model: CAIR, gradient_steps: int, batch_size: int) -> None:
     """
     ``teach_bc_coef``: after Teach's gradient steps, as many steps of Teach's actor on
     ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over the approved transitions (feedback +1) of a batch
-    from Teach's buffer. The ``mean|Q_teach|`` factor (of that batch, not differentiated, at least 1) puts the term
-    on the scale of SAC's actor loss whatever ``teach_gamma`` is, as TD3+BC does.
+    from Teach's buffer (:func:`train_towards_buffer`).
     """
-    losses = []
-    for _ in range(gradient_steps):
-        data = model.teach_buffer.sample(batch_size, env=model._vec_normalize_env)
-        approved = data.rewards.flatten() > 0
-        if not bool(approved.any()):
-            continue
-        with th.no_grad():
-            q_values = th.cat(model.teach_critic(data.observations, data.actions), dim=1)
-            scale = q_values.abs().mean().clamp_min(1.0)
-        actions_pi = model.teach_actor(data.observations, deterministic=True)
-        squared_error = ((actions_pi - data.actions) ** 2).sum(dim=1)
-        loss = model.teach_bc_coef * scale * squared_error[approved].mean()
-        model.teach_actor.optimizer.zero_grad()
-        loss.backward()
-        model.teach_actor.optimizer.step()
-        losses.append(float(squared_error[approved].mean().detach()))
-    if losses:
-        model.logger.record("train/teach_bc_loss", float(np.mean(losses)))
+    train_towards_buffer(model, "teach", model.teach_bc_coef, gradient_steps, batch_size, approved_only=True)
+
+
+def train_towards_taken(model: CAIR, gradient_steps: int, batch_size: int) -> None:
+    """
+    ``env_bc_coef``: after Env's gradient steps, as many steps of Env's actor on
+    ``env_bc_coef * mean|Q_env| * ||pi_env(s) - a||^2`` over batches of Env's buffer (:func:`train_towards_buffer`).
+    Env learns from transitions its own actor did not choose (the blend's, mostly Teach's): this keeps its actor,
+    and so its critic's targets, near the actions the buffer holds, as offline RL's TD3+BC does.
+    """
+    train_towards_buffer(model, "env", model.env_bc_coef, gradient_steps, batch_size, approved_only=False)
 
 
 class EngagementTrust:
@@ -321,6 +346,7 @@ def check_options(
     teach_updates_per_feedback: Any,
     engagement_window: Any,
     consistency_prior: Any,
+    env_bc_coef: Any = 0.0,
 ) -> dict[str, Any]:
     """Check CAIR's own arguments (each with what to pass instead); return them by name, numbers as numbers."""
     try:
@@ -329,6 +355,12 @@ def check_options(
         raise ValueError(f"teach_bc_coef must be a number >= 0 (0 turns the term off), got {teach_bc_coef!r}.") from None
     if not teach_bc_coef >= 0.0 or teach_bc_coef == float("inf"):
         raise ValueError(f"teach_bc_coef must be a finite number >= 0 (0 turns the term off), got {teach_bc_coef!r}.")
+    try:
+        env_bc_coef = float(env_bc_coef)
+    except (TypeError, ValueError):
+        env_bc_coef = float("nan")
+    if not 0.0 <= env_bc_coef < float("inf"):
+        raise ValueError(f"env_bc_coef must be a finite number >= 0 (0 turns the term off), got {env_bc_coef!r}.")
     if teach_updates_per_feedback is not None:
         try:
             teach_updates_per_feedback = float(teach_updates_per_feedback)
@@ -361,7 +393,7 @@ def check_options(
     return dict(
         teach_learning_rate=teach_learning_rate, teach_buffer_size=int(teach_buffer_size), teach_gamma=float(teach_gamma),
         teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef, teach_updates_per_feedback=teach_updates_per_feedback,
-        engagement_window=None if engagement_window is None else int(engagement_window),
+        env_bc_coef=env_bc_coef, engagement_window=None if engagement_window is None else int(engagement_window),
         consistency_prior=None if consistency_prior is None else float(consistency_prior),
     )  # fmt: skip
 
