@@ -140,6 +140,10 @@ HANDOVER_ROWS = [
     Row("rpmb", "cair-push-nstep3", "cair", "RobotPushMultiReach-v0", "cair", ("n_steps:3",)),
     Row("bw", "cair-seeable-softq", "cair", "BipedalWalker-v3", "cair", ("trust_filter:'soft_q'",)),
     Row("bw", "cair-seeable-consistency", "cair", "BipedalWalker-v3", "cair", ("consistency_prior:100",)),
+    # Env kept near the buffer's actions (TD3+BC's term; 0.4 is TD3+BC's alpha 2.5, as teach_bc_coef's, fixed before
+    # any run): against the divergence of Env's critic that RESULTS.md section 17 measured at the long budget
+    Row("rpmb", "cair-push-envbc", "cair", "RobotPushMultiReach-v0", "cair", ("env_bc_coef:0.4",)),
+    Row("bw", "cair-seeable-envbc", "cair", "BipedalWalker-v3", "cair", ("env_bc_coef:0.4",)),
     # a teacher who stops (hyperparams/cair_stops.yml: silent after 10,000 signals on reading B, 30,000 on
     # BipedalWalker-v3), with the paper's blend and with the trust following the teacher's engagement
     Row("rpmb", "cair-push-stops", "cair", "RobotPushMultiReach-v0", "cair_stops"),
@@ -268,6 +272,15 @@ PROFILES: dict[str, dict] = {
         "budgets": {"rpmb": Budget(20_000, 2_000, 10)},
         "params": [],
         "folder": "quick",
+    },
+    # The hand-over at the long budget on reading B, where Env's critic diverges (section 17), beside long-reach's
+    # CAIR push and SAC cells (reused).
+    "handover-long": {
+        "seeds": [0, 1, 2],
+        "rows": ["rpmb/cair-push", "rpmb/sac", "rpmb/cair-push-envbc"],
+        "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000)},
+        "params": [],
+        "folder": "long",
     },
     "handover-bw": {
         "seeds": [0, 1, 2],
