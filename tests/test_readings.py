@@ -1,11 +1,14 @@
 """The two readings of Robot Push Multi (A: judged at the end; B: the episode ends at a goal), what the task reports
 of the ball, HER on episodes that end early, and evaluations that record what happened to the ball."""
 
+import csv
+
 import gymnasium as gym
 import numpy as np
 import pytest
 from stable_baselines3 import SAC, HerReplayBuffer
 from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
 from stable_baselines3.common.monitor import Monitor
 
 import sb3_cair  # noqa: F401  (registers the tasks)
@@ -209,10 +212,17 @@ def test_reading_the_learners_leaves_training_unchanged(tmp_path):
         callback = callback_class(eval_env, n_eval_episodes=2, eval_freq=100, log_path=str(folder), verbose=0, **kwargs)
         model = SAC("MlpPolicy", make_vec_env(make, n_envs=1, seed=0), learning_starts=learning_starts,
                     batch_size=32, policy_kwargs=SMALL, seed=0)  # fmt: skip
+        if callback_class is InfoEvalCallback and learning_starts == 50:
+            model.set_logger(configure(str(tmp_path / "progress"), ["csv"]))
         return model.learn(200, callback=callback), folder / "evaluations.npz"
 
     ours, _ = train(InfoEvalCallback, info_keys=BALL_INFO_KEYS)
     sb3, _ = train(EvalCallback)
+    # logged with the evaluation's own line (before EvalCallback dumps it), as eval/mean_reward
+    with open(tmp_path / "progress" / "progress.csv") as f:
+        rows = list(csv.DictReader(f))
+    evaluation_rows = [row for row in rows if row.get("eval/mean_reward")]
+    assert len(evaluation_rows) == 2 and all(row["eval/q_mean"] and row["eval/ent_coef"] for row in evaluation_rows)
     for name, value in ours.policy.state_dict().items():
         assert th.equal(value, sb3.policy.state_dict()[name]), name
 

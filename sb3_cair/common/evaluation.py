@@ -100,6 +100,8 @@ class InfoEvalCallback(EvalCallback):
         self._trust_running: dict[int, list[float]] = {}  # per eval env, the trust of each step of its episode
         self.evaluations_learners: dict[str, list[float]] = {}  # per reading the model has, one value per evaluation
         self._visited: list[Any] = []  # the states this evaluation acted in, for the critics' readings
+        self._episodes_done = 0  # ... and how many of its episodes have ended
+        self._readings_now: dict[str, float] = {}  # its readings, once its last episode has ended
 
     def _blends(self) -> bool:
         return self.model is not None and hasattr(self.model.policy, "last_trust")
@@ -144,6 +146,12 @@ class InfoEvalCallback(EvalCallback):
             self._visited.append(
                 {k: v[i] for k, v in observations.items()} if isinstance(observations, dict) else observations[i]
             )
+        if locals_["done"]:
+            self._episodes_done += 1
+            if self._episodes_done == self.n_eval_episodes:  # logged before EvalCallback dumps the evaluation's line
+                self._readings_now = self._read_learners()
+                for key, value in self._readings_now.items():
+                    self.logger.record(f"eval/{key}", value)
         trust = getattr(self.model.policy, "last_trust", None)
         if trust is not None:  # the trust of the action this step took, in this eval env
             self._trust_running.setdefault(int(locals_["i"]), []).append(float(trust[int(locals_["i"])].mean()))
@@ -170,17 +178,16 @@ class InfoEvalCallback(EvalCallback):
         if evaluating:
             self._info_buffer = {key: [] for key in self.info_keys}
             self._trust_buffer, self._trust_running, self._visited = [], {}, []
+            self._episodes_done, self._readings_now = 0, {}
             if self.eval_seed is not None:
                 self.eval_env.seed(restart_seed(self.eval_seed, self.num_timesteps))
         continue_training = super()._on_step()
         if evaluating:
-            readings = self._read_learners()
             done_before = len(self.evaluations_timesteps) - 1  # (evaluations made before a reading was kept: NaN)
-            for key, value in readings.items():
+            for key, value in self._readings_now.items():
                 kept = self.evaluations_learners.setdefault(key, [])
                 kept += [float("nan")] * max(done_before - len(kept), 0)
                 kept.append(value)
-                self.logger.record(f"eval/{key}", value)
             self._visited = []
         if evaluating and self._blends():  # (evaluations made before trust was recorded: NaN)
             missing = len(self.evaluations_timesteps) - 1 - len(self.evaluations_trust)
