@@ -71,23 +71,6 @@ def learner_means(model: Any, obs: Any) -> tuple[np.ndarray, np.ndarray, np.ndar
     return mean_env.cpu().numpy()[0], mean_teach.cpu().numpy()[0], delta.cpu().numpy()[0]
 
 
-def learner_readings(model: Any, visited: list[Any]) -> dict[str, float]:
-    """Both learners' own estimates on the states visited (InfoEvalCallback's readings, ``LEARNER_READINGS``): each
-    critic's mean value of its actor's deterministic action, and the entropy coefficients. A critic outside the
-    range the task's rewards allow has diverged."""
-    from sb3_cair.common.evaluation import deterministic_q, entropy_coefficient_value
-
-    first = visited[0]
-    batch = {k: np.stack([o[k] for o in visited]) for k in first} if isinstance(first, dict) else np.stack(visited)
-    observations, _ = model.policy.obs_to_tensor(batch)
-    return {
-        "q_mean": deterministic_q(model.actor, model.critic, observations),
-        "teach_q_mean": deterministic_q(model.teach_actor, model.teach_critic, observations),
-        "ent_coef": entropy_coefficient_value(model, ("log_ent_coef", "ent_coef_tensor")),
-        "teach_ent_coef": entropy_coefficient_value(model, ("teach_log_ent_coef", "teach_ent_coef_tensor")),
-    }
-
-
 def rollouts(
     act: Callable[[Any], np.ndarray],
     env: Any,
@@ -150,7 +133,9 @@ def rollouts(
         result["ball_off_table_frac"] = float(np.mean(ball["ball_off_table"]))
         result["steps_at_goal_mean"] = float(np.mean(ball["steps_at_goal"]))
     if visited:
-        result["learners"] = learner_readings(model, visited)
+        from sb3_cair.common.evaluation import read_learners
+
+        result["learners"] = read_learners(model, visited)
     if deltas:
         delta, mean_env, mean_teach = np.array(deltas), np.abs(means_env), np.abs(means_teach)
         result["trust"] = {

@@ -336,6 +336,17 @@ def migrate_saved_state(model: CAIR, blend: dict[str, Any]) -> None:
         setattr(model.policy, BLEND_SETTINGS[name][0], value)
 
 
+def _term_weight(name: str, value: Any) -> float:
+    """An optional term's weight as a float: a finite number >= 0 (0 turns the term off), else ``ValueError``."""
+    try:
+        weight = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number >= 0 (0 turns the term off), got {value!r}.") from None
+    if not weight >= 0.0 or weight == float("inf"):
+        raise ValueError(f"{name} must be a finite number >= 0 (0 turns the term off), got {value!r}.")
+    return weight
+
+
 def check_options(
     *,
     teach_learning_rate: Any,
@@ -349,18 +360,8 @@ def check_options(
     env_bc_coef: Any = 0.0,
 ) -> dict[str, Any]:
     """Check CAIR's own arguments (each with what to pass instead); return them by name, numbers as numbers."""
-    try:
-        teach_bc_coef = float(teach_bc_coef)
-    except (TypeError, ValueError):
-        raise ValueError(f"teach_bc_coef must be a number >= 0 (0 turns the term off), got {teach_bc_coef!r}.") from None
-    if not teach_bc_coef >= 0.0 or teach_bc_coef == float("inf"):
-        raise ValueError(f"teach_bc_coef must be a finite number >= 0 (0 turns the term off), got {teach_bc_coef!r}.")
-    try:
-        env_bc_coef = float(env_bc_coef)
-    except (TypeError, ValueError):
-        env_bc_coef = float("nan")
-    if not 0.0 <= env_bc_coef < float("inf"):
-        raise ValueError(f"env_bc_coef must be a finite number >= 0 (0 turns the term off), got {env_bc_coef!r}.")
+    teach_bc_coef = _term_weight("teach_bc_coef", teach_bc_coef)
+    env_bc_coef = _term_weight("env_bc_coef", env_bc_coef)
     if teach_updates_per_feedback is not None:
         try:
             teach_updates_per_feedback = float(teach_updates_per_feedback)

@@ -68,6 +68,26 @@ def entropy_coefficient_value(model: Any, names: tuple[str, str]) -> float | Non
     return float(fixed) if fixed is not None else None
 
 
+def read_learners(model: Any, visited: list[Any]) -> dict[str, float]:
+    """Each of ``LEARNER_READINGS`` that ``model`` has, on the states ``visited`` (observations as the policy takes
+    them, one per step; NaN for a critic's reading when there are none)."""
+    values: dict[str, float] = {}
+    batch = None
+    if visited:
+        first = visited[0]
+        stacked = {k: np.stack([o[k] for o in visited]) for k in first} if isinstance(first, dict) else np.stack(visited)
+        batch, _ = model.policy.obs_to_tensor(stacked)
+    for key, actor, critic, ent_coef in LEARNER_READINGS:
+        if ent_coef is not None:
+            value = entropy_coefficient_value(model, ent_coef)
+            if value is not None:
+                values[key] = value
+        elif getattr(model, actor, None) is not None and getattr(model, critic, None) is not None:  # type: ignore[arg-type]
+            networks = getattr(model, actor), getattr(model, critic)  # type: ignore[arg-type]
+            values[key] = deterministic_q(*networks, batch) if batch is not None else float("nan")
+    return values
+
+
 class InfoEvalCallback(EvalCallback):
     """
     :class:`~stable_baselines3.common.callbacks.EvalCallback` that records ``info_keys`` of each evaluation
@@ -106,39 +126,6 @@ class InfoEvalCallback(EvalCallback):
     def _blends(self) -> bool:
         return self.model is not None and hasattr(self.model.policy, "last_trust")
 
-    def _readings(self) -> list[tuple[str, str | None, str | None, tuple[str, str] | None]]:
-        """The learner readings the model has (``LEARNER_READINGS``)."""
-        model = self.model
-        return [
-            reading
-            for reading in LEARNER_READINGS
-            if (
-                reading[1] is not None
-                and getattr(model, reading[1], None) is not None
-                and getattr(model, reading[2], None) is not None
-            )  # type: ignore[arg-type]
-            or (reading[3] is not None and entropy_coefficient_value(model, reading[3]) is not None)
-        ]
-
-    def _read_learners(self) -> dict[str, float]:
-        """Each reading of the model on the states this evaluation visited."""
-        values: dict[str, float] = {}
-        for key, actor, critic, ent_coef in self._readings():
-            if ent_coef is not None:
-                values[key] = entropy_coefficient_value(self.model, ent_coef)  # type: ignore[assignment]
-            elif self._visited:
-                first = self._visited[0]
-                batch = (
-                    {name: np.stack([obs[name] for obs in self._visited]) for name in first}
-                    if isinstance(first, dict)
-                    else np.stack(self._visited)
-                )
-                observations, _ = self.model.policy.obs_to_tensor(batch)
-                values[key] = deterministic_q(getattr(self.model, actor), getattr(self.model, critic), observations)  # type: ignore[arg-type]
-            else:
-                values[key] = float("nan")
-        return values
-
     def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         super()._log_success_callback(locals_, globals_)
         observations, i = locals_.get("observations"), int(locals_["i"])
@@ -149,7 +136,7 @@ class InfoEvalCallback(EvalCallback):
         if locals_["done"]:
             self._episodes_done += 1
             if self._episodes_done == self.n_eval_episodes:  # logged before EvalCallback dumps the evaluation's line
-                self._readings_now = self._read_learners()
+                self._readings_now = read_learners(self.model, self._visited)
                 for key, value in self._readings_now.items():
                     self.logger.record(f"eval/{key}", value)
         trust = getattr(self.model.policy, "last_trust", None)
@@ -188,7 +175,6 @@ class InfoEvalCallback(EvalCallback):
                 kept = self.evaluations_learners.setdefault(key, [])
                 kept += [float("nan")] * max(done_before - len(kept), 0)
                 kept.append(value)
-            self._visited = []
         if evaluating and self._blends():  # (evaluations made before trust was recorded: NaN)
             missing = len(self.evaluations_timesteps) - 1 - len(self.evaluations_trust)
             self.evaluations_trust += [[np.nan] * self.n_eval_episodes for _ in range(max(missing, 0))]
