@@ -33,6 +33,8 @@ def test_defaults_are_the_papers():
         (dict(env_bc_coef=-1.0), "env_bc_coef"),
         (dict(env_bc_coef="some"), "env_bc_coef"),
         (dict(env_bc_coef=float("nan")), "env_bc_coef"),
+        (dict(teach_bc_actions="all"), "teach_bc_actions"),
+        (dict(teach_bc_actions=None), "teach_bc_actions"),
         (dict(teach_updates_per_feedback=0), "teach_updates_per_feedback"),
         (dict(teach_updates_per_feedback=-1), "teach_updates_per_feedback"),
         (dict(teach_updates_per_feedback="often"), "teach_updates_per_feedback"),
@@ -135,6 +137,30 @@ def test_bc_term_pulls_teach_towards_approved_actions_and_touches_nothing_else()
     for name, params in others.items():
         assert all(th.equal(a, b) for a, b in zip(params, getattr(model, name).parameters(), strict=True)), name
     assert model.logger.name_to_value["train/teach_bc_loss"] < 0.05
+
+
+def test_teach_bc_on_taken_actions_pulls_teach_towards_every_action_of_its_buffer(tmp_path):
+    """teach_bc_actions='taken': Teach's actor moves towards all the actions of its buffer, approved or not (with
+    'approved', the same buffer pulls it towards the approved ones only), and the setting is saved and loaded."""
+    one_dim = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    env = CallableTeacher(InfoEnv(info_fn=lambda t: {}, action_space=one_dim), lambda *a: 1)
+    obs = np.random.default_rng(1).uniform(-1, 1, (32, 3)).astype(np.float32)
+    ends = {}
+    for actions in ("approved", "taken"):
+        model = CAIR("MlpPolicy", env, batch_size=64, teach_bc_coef=1.0, teach_bc_actions=actions, policy_kwargs=SMALL,
+                     seed=0)  # fmt: skip
+        model.set_logger(configure(None, [""]))
+        # half approved at 0.8, half disapproved at uniform(-1, 0): the mean of all of them is about 0.15
+        _teach_buffer_with(model, 0.8, 512, np.random.default_rng(0))
+        critic = [p.clone() for p in model.teach_critic.parameters()]
+        model._train_teach_towards_approved(300, 64)
+        assert all(th.equal(a, b) for a, b in zip(critic, model.teach_critic.parameters(), strict=True))
+        with th.no_grad():
+            ends[actions] = float(model.teach_actor(model.policy.obs_to_tensor(obs)[0], deterministic=True).mean())
+    assert abs(ends["approved"] - 0.8) < 0.1, ends
+    assert abs(ends["taken"] - 0.15) < 0.15, ends
+    model.save(tmp_path / "taken")
+    assert CAIR.load(tmp_path / "taken").teach_bc_actions == "taken"
 
 
 def test_env_bc_term_pulls_env_towards_the_buffers_actions_and_touches_nothing_else():

@@ -144,6 +144,11 @@ HANDOVER_ROWS = [
     # any run): against the divergence of Env's critic that RESULTS.md section 17 measured at the long budget
     Row("rpmb", "cair-push-envbc", "cair", "RobotPushMultiReach-v0", "cair", ("env_bc_coef:0.4",)),
     Row("bw", "cair-seeable-envbc", "cair", "BipedalWalker-v3", "cair", ("env_bc_coef:0.4",)),
+    # both learners kept near the actions the blend took (Teach's term on all of its buffer's actions instead of the
+    # approved ones, at the shipped 0.4): section 17 found Teach's critic, too, rating its own actor's actions above
+    # what they earn whenever success collapsed at the long budget
+    Row("rpmb", "cair-push-bcboth", "cair", "RobotPushMultiReach-v0", "cair",
+        ("env_bc_coef:0.4", "teach_bc_actions:'taken'")),
     # a teacher who stops (hyperparams/cair_stops.yml: silent after 10,000 signals on reading B, 30,000 on
     # BipedalWalker-v3), with the paper's blend and with the trust following the teacher's engagement
     Row("rpmb", "cair-push-stops", "cair", "RobotPushMultiReach-v0", "cair_stops"),
@@ -277,7 +282,7 @@ PROFILES: dict[str, dict] = {
     # CAIR push and SAC cells (reused).
     "handover-long": {
         "seeds": [0, 1, 2],
-        "rows": ["rpmb/cair-push", "rpmb/sac", "rpmb/cair-push-envbc"],
+        "rows": ["rpmb/cair-push", "rpmb/sac", "rpmb/cair-push-envbc", "rpmb/cair-push-bcboth"],
         "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000)},
         "params": [],
         "folder": "long",

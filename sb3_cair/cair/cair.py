@@ -121,6 +121,9 @@ class CAIR(FeedbackCollector, SAC):
     :param teach_bc_coef: weight of a term (not in the paper; 0, the default, turns it off) that pulls Teach's
         deterministic action towards the actions the teacher approved, on the scale of SAC's actor loss as in TD3+BC
         (its alpha 2.5 is ``teach_bc_coef`` 0.4); see :func:`~sb3_cair.cair.teach.train_towards_approved`
+    :param teach_bc_actions: which actions of Teach's buffer ``teach_bc_coef`` pulls towards: ``"approved"``
+        (default: those with feedback +1) or ``"taken"`` (all of them, the blend's, whatever the feedback: TD3+BC's
+        term for Teach, which learns from actions the blend took rather than its own, as ``env_bc_coef`` for Env)
     :param teach_updates_per_feedback: ``None`` (default, the paper's): Teach does as many gradient steps as
         Env. A number ``r > 0``: ``r`` gradient steps per feedback transition stored since its last update, so
         that a teacher who speaks on a tenth of the steps costs a tenth of Teach's updates
@@ -152,6 +155,7 @@ class CAIR(FeedbackCollector, SAC):
     teach_gamma: float
     teach_ent_coef: str | float
     teach_bc_coef: float
+    teach_bc_actions: str
     env_bc_coef: float
     teach_updates_per_feedback: float | None
     engagement_window: int | None
@@ -202,6 +206,7 @@ class CAIR(FeedbackCollector, SAC):
         teach_gamma: float = 0.99,
         teach_ent_coef: str | float = 0.1,
         teach_bc_coef: float = 0.0,
+        teach_bc_actions: str = "approved",
         teach_updates_per_feedback: float | None = None,
         feedback_key: str = FEEDBACK_KEY,
         feedback_horizon: int = 100,
@@ -223,7 +228,7 @@ class CAIR(FeedbackCollector, SAC):
             policy_kwargs[name] = BLEND_SETTINGS[name][1](value)
         teach_options = check_options(
             teach_learning_rate=teach_learning_rate, teach_buffer_size=teach_buffer_size, teach_gamma=teach_gamma,
-            teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef,
+            teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef, teach_bc_actions=teach_bc_actions,
             teach_updates_per_feedback=teach_updates_per_feedback, engagement_window=engagement_window,
             consistency_prior=consistency_prior, env_bc_coef=env_bc_coef,
         )  # fmt: skip
@@ -354,6 +359,7 @@ class CAIR(FeedbackCollector, SAC):
     #: within this context, SAC's attributes are Teach's (and vice versa), and train/ logs are train/teach_
     _teach_learner = teach_learner
     #: Teach's actor steps on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over approved transitions
+    #: (``teach_bc_actions='taken'``: over all of them)
     _train_teach_towards_approved = train_towards_approved
     #: Env's actor steps on ``env_bc_coef * mean|Q_env| * ||pi_env(s) - a||^2`` over Env's buffer
     _train_env_towards_taken = train_towards_taken

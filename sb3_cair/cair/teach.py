@@ -212,9 +212,11 @@ def train_towards_approved(model: CAIR, gradient_steps: int, batch_size: int) ->
     """
     ``teach_bc_coef``: after Teach's gradient steps, as many steps of Teach's actor on
     ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over the approved transitions (feedback +1) of a batch
-    from Teach's buffer (:func:`train_towards_buffer`).
+    from Teach's buffer (:func:`train_towards_buffer`); with ``teach_bc_actions='taken'``, over all the batch's
+    transitions, as :func:`train_towards_taken` for Env: Teach, too, learns from the blend's actions, not its own.
     """
-    train_towards_buffer(model, "teach", model.teach_bc_coef, gradient_steps, batch_size, approved_only=True)
+    approved_only = model.teach_bc_actions == "approved"
+    train_towards_buffer(model, "teach", model.teach_bc_coef, gradient_steps, batch_size, approved_only=approved_only)
 
 
 def train_towards_taken(model: CAIR, gradient_steps: int, batch_size: int) -> None:
@@ -336,6 +338,10 @@ def migrate_saved_state(model: CAIR, blend: dict[str, Any]) -> None:
         setattr(model.policy, BLEND_SETTINGS[name][0], value)
 
 
+#: what ``teach_bc_actions`` may be: the actions ``teach_bc_coef`` pulls Teach's actor towards
+TEACH_BC_ACTIONS = ("approved", "taken")
+
+
 def _term_weight(name: str, value: Any) -> float:
     """An optional term's weight as a float: a finite number >= 0 (0 turns the term off), else ``ValueError``."""
     try:
@@ -355,6 +361,7 @@ def check_options(
     teach_ent_coef: Any,
     teach_bc_coef: Any,
     teach_updates_per_feedback: Any,
+    teach_bc_actions: Any = "approved",
     engagement_window: Any,
     consistency_prior: Any,
     env_bc_coef: Any = 0.0,
@@ -362,6 +369,11 @@ def check_options(
     """Check CAIR's own arguments (each with what to pass instead); return them by name, numbers as numbers."""
     teach_bc_coef = _term_weight("teach_bc_coef", teach_bc_coef)
     env_bc_coef = _term_weight("env_bc_coef", env_bc_coef)
+    if teach_bc_actions not in TEACH_BC_ACTIONS:
+        raise ValueError(
+            f"teach_bc_actions must be one of {TEACH_BC_ACTIONS} (the actions teach_bc_coef pulls Teach's actor "
+            f"towards: those the teacher approved, or all those the blend took), got {teach_bc_actions!r}."
+        )
     if teach_updates_per_feedback is not None:
         try:
             teach_updates_per_feedback = float(teach_updates_per_feedback)
@@ -393,8 +405,9 @@ def check_options(
         )
     return dict(
         teach_learning_rate=teach_learning_rate, teach_buffer_size=int(teach_buffer_size), teach_gamma=float(teach_gamma),
-        teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef, teach_updates_per_feedback=teach_updates_per_feedback,
-        env_bc_coef=env_bc_coef, engagement_window=None if engagement_window is None else int(engagement_window),
+        teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef, teach_bc_actions=teach_bc_actions,
+        teach_updates_per_feedback=teach_updates_per_feedback, env_bc_coef=env_bc_coef,
+        engagement_window=None if engagement_window is None else int(engagement_window),
         consistency_prior=None if consistency_prior is None else float(consistency_prior),
     )  # fmt: skip
 
