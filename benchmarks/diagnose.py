@@ -14,7 +14,11 @@ episodes that bring the ball to a goal at any time, that lose it off the table, 
 dimension (histogram), the share of dimensions at ``kappa``, and how far each learner's pre-squash mean sits
 from zero (``|mu| > 2`` is deep in tanh's flat region, where actions near the bound barely differ), and both
 learners' own estimates there (``learners``: each critic's mean value of its actor's deterministic action and the
-entropy coefficients; a critic outside the range the rewards allow has diverged).
+entropy coefficients; a critic outside the range the rewards allow has diverged). Along Teach's own trajectories,
+``teach_critic``: Teach's critic on its actor's action in the first ``CHECKED_STATES`` states of each episode,
+against the discounted feedback that actor then earned from there (Teach's gamma), bounded by counting every step
+after the episode's end as +1 (``earned_upper``) or -1 (``earned_lower``); ``above_upper_frac`` is the share of
+states where the critic rates its actor above anything it could earn (over-estimation, as at a collapse).
 Writes ``diagnosis.json`` and ``diagnosis.png`` next to the model (or to ``--out``).
 """
 
@@ -29,6 +33,8 @@ import numpy as np
 from _common import load_cair_to_act, write_result
 
 ACTORS = ("blend", "teach", "env")
+#: the states of each episode where ``teach_critic`` sets Teach's critic against the feedback earned from them
+CHECKED_STATES = 20
 TRUST_BINS = np.linspace(0.0, 1.0, 21)
 MEAN_BINS = np.array([0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 5.0, np.inf])
 
@@ -79,21 +85,28 @@ def rollouts(
     feedback_key: str = "feedback",
     model: Any = None,
     normalize: Callable[[Any], Any] | None = None,
+    critic: tuple[Callable[[Any], float], float] | None = None,
 ) -> dict[str, Any]:
     """
     Run ``episodes`` episodes (resets seeded ``seed``, ``seed + 1``, ...) acting ``act(obs)``; what it did.
     With ``model`` (a CAIR), also the trust and both learners' pre-squash means in every state visited
-    (``normalize``: the env's observation to the model's).
+    (``normalize``: the env's observation to the model's). With ``critic`` (``(value, gamma)``: ``value(obs)`` a
+    critic's value of the acting actor's action), ``teach_critic``: that value against the discounted feedback
+    earned from each of the first ``CHECKED_STATES`` states of every episode (see the module docstring).
     """
     push_state = getattr(env.unwrapped, "push_state", None)
     steps = approved = spoken = contact = 0
     successes, reached, returns, lengths = [], [], [], []
     ball: dict[str, list[float]] = {"ball_off_table": [], "steps_at_goal": []}  # what the task's info says at the end
     deltas, means_env, means_teach, visited = [], [], [], []
+    checked: list[tuple[float, float, float]] = []  # (critic's value, earned lower bound, upper bound) per state
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
         done, total, ever_at_goal, info, started = False, 0.0, False, {}, steps
+        values, feedback = [], []
         while not done:
+            if critic is not None and len(values) < CHECKED_STATES:
+                values.append(critic[0](obs))
             if model is not None:
                 visited.append(normalize(obs) if normalize else obs)
                 mean_env, mean_teach, delta = learner_means(model, visited[-1])
@@ -105,12 +118,15 @@ def rollouts(
             total += float(reward)
             steps += 1
             value = info.get(feedback_key, 0)
+            feedback.append(float(value))
             spoken += int(value != 0)
             approved += int(value > 0)
             if callable(push_state):
                 state = push_state()
                 contact += int(state.contact)
                 ever_at_goal = ever_at_goal or state.goal_index is not None
+        if critic is not None:
+            checked += earned_bounds(values, feedback, critic[1], bool(terminated))
         successes.append(float(info.get("is_success", np.nan)))
         for key, values in ball.items():
             values.append(float(info.get(key, np.nan)))
@@ -132,6 +148,17 @@ def rollouts(
         result["ever_at_goal_frac"] = float(np.mean(reached))
         result["ball_off_table_frac"] = float(np.mean(ball["ball_off_table"]))
         result["steps_at_goal_mean"] = float(np.mean(ball["steps_at_goal"]))
+    if checked:
+        q, lower, upper = np.array(checked).T
+        result["teach_critic"] = {
+            "gamma": critic[1] if critic else None,
+            "states": len(checked),
+            "q_mean": float(q.mean()),
+            "earned_lower_mean": float(lower.mean()),
+            "earned_upper_mean": float(upper.mean()),
+            "above_upper_frac": float((q > upper).mean()),
+            "below_lower_frac": float((q < lower).mean()),
+        }
     if visited:
         from sb3_cair.common.evaluation import read_learners
 
@@ -157,10 +184,36 @@ def rollouts(
     return result
 
 
+def earned_bounds(
+    values: list[float], feedback: list[float], gamma: float, terminated: bool
+) -> list[tuple[float, float, float]]:
+    """For each state ``t`` with a critic's value ``values[t]``: that value, and the discounted feedback earned from
+    ``t`` to the episode's end with every step after it counted as -1 and as +1 (none after a termination)."""
+    rows = []
+    for t, value in enumerate(values):
+        rest = feedback[t:]
+        earned = float(np.sum(np.array(rest) * gamma ** np.arange(len(rest))))
+        tail = 0.0 if terminated else gamma ** len(rest) / (1.0 - gamma) if gamma < 1.0 else float("inf")
+        rows.append((value, earned - tail, earned + tail))
+    return rows
+
+
+def teach_critic_value(model: Any, normalize: Callable[[Any], Any] | None = None) -> Callable[[Any], float]:
+    """``obs -> `` Teach's lower twin critic's value of its actor's deterministic action there."""
+    from sb3_cair.common.evaluation import deterministic_q
+
+    def value(obs: Any) -> float:
+        obs_tensor, _ = model.policy.obs_to_tensor(normalize(obs) if normalize else obs)
+        return deterministic_q(model.teach_actor, model.teach_critic, obs_tensor)
+
+    return value
+
+
 def diagnose(
     model: Any, env: Any, episodes: int = 20, seed: int = 1000, normalize: Callable[[Any], Any] | None = None
 ) -> dict[str, Any]:
-    """Every actor's :func:`rollouts` from the same seeded resets (``normalize``: as in :func:`rollouts`)."""
+    """Every actor's :func:`rollouts` from the same seeded resets (``normalize``: as in :func:`rollouts`), with
+    ``teach_critic`` on Teach's."""
     key = model.feedback_key
     return {
         which: rollouts(
@@ -171,6 +224,7 @@ def diagnose(
             key,
             model if which == "blend" else None,
             normalize,
+            (teach_critic_value(model, normalize), float(model.teach_gamma)) if which == "teach" else None,
         )
         for which in ACTORS
     }

@@ -114,6 +114,7 @@ def test_diagnosis_counts_what_the_teacher_says_and_kappa_zero_blend_is_env():
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import gymnasium as gym
     import numpy as np
+    import torch as th
     from diagnose import deterministic_actor, diagnose
 
     from sb3_cair import CAIR
@@ -127,23 +128,54 @@ def test_diagnosis_counts_what_the_teacher_says_and_kappa_zero_blend_is_env():
         assert result["blend"][key] == result["env"][key], key
     assert result["blend"]["trust"]["mean_per_dim"] == [0.0, 0.0]
     # The approval counted is what the teacher said, recounted here independently for Teach's actor.
+    # Teach's critic against the feedback its actor earned, recomputed here with the step-by-step recursion.
     act, approved, steps = deterministic_actor(model, "teach"), 0, 0
+    q_values, uppers, lowers, gamma = [], [], [], model.teach_gamma
     for episode in range(2):
         obs, _ = env.reset(seed=5 + episode)
-        done = False
+        done, said = False, []
         while not done:
+            if len(said) < 20:
+                obs_t, _ = model.policy.obs_to_tensor(obs)
+                with th.no_grad():
+                    q_values.append(float(th.min(*model.teach_critic(obs_t, model.teach_actor(obs_t, deterministic=True)))))
             obs, _, terminated, truncated, info = env.step(act(obs))
             approved += info["feedback"] == 1
+            said.append(info["feedback"])
             steps += 1
             done = terminated or truncated
+        upper, lower = (0.0, 0.0) if terminated else (1 / (1 - gamma), -1 / (1 - gamma))
+        backwards = []
+        for value in reversed(said):
+            upper, lower = value + gamma * upper, value + gamma * lower
+            backwards.append((upper, lower))
+        uppers += [u for u, _ in backwards[::-1][:20]]
+        lowers += [v for _, v in backwards[::-1][:20]]
     assert result["teach"]["steps"] == steps == 200
     assert result["teach"]["approved_frac"] == approved / steps
+    check = result["teach"]["teach_critic"]
+    assert check["states"] == 40 and check["gamma"] == gamma
+    assert check["q_mean"] == pytest.approx(np.mean(q_values), abs=1e-5)
+    assert check["earned_upper_mean"] == pytest.approx(np.mean(uppers))
+    assert check["earned_lower_mean"] == pytest.approx(np.mean(lowers))
+    assert check["above_upper_frac"] == np.mean(np.array(q_values) > np.array(uppers))
+    assert "teach_critic" not in result["blend"] and "teach_critic" not in result["env"]
     assert np.isclose(sum(result["blend"]["trust"]["histogram_per_dim"][0]), 200)
     # both learners' own estimates on the blend's states: two critics, Teach's entropy coefficient as set
     learners = result["blend"]["learners"]
     assert learners["teach_ent_coef"] == pytest.approx(model.teach_ent_coef) and learners["ent_coef"] == 1.0
     assert np.isfinite(learners["q_mean"]) and learners["q_mean"] != learners["teach_q_mean"]
     assert "learners" not in result["teach"]  # (the blend's trajectories only)
+
+
+def test_earned_bounds_count_the_feedback_and_the_tail_beyond_a_truncated_episode():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from diagnose import earned_bounds
+
+    # gamma 0.5, feedback +1 then -1: from step 0, 1 - 0.5 = 0.5; from step 1, -1
+    assert earned_bounds([5.0, 0.0], [1.0, -1.0], 0.5, terminated=True) == [(5.0, 0.5, 0.5), (0.0, -1.0, -1.0)]
+    # truncated: every step after the end counts as -1 (lower) or +1 (upper), 0.5**k / (1 - 0.5) from step k on
+    assert earned_bounds([5.0, 0.0], [1.0, -1.0], 0.5, terminated=False) == [(5.0, 0.0, 1.0), (0.0, -2.0, 0.0)]
 
 
 def test_diagnosis_acts_on_normalized_observations_when_given_a_normalizer():
