@@ -147,8 +147,11 @@ HANDOVER_ROWS = [
     # both learners kept near the actions the blend took (Teach's term on all of its buffer's actions instead of the
     # approved ones, at the shipped 0.4): section 17 found Teach's critic, too, rating its own actor's actions above
     # what they earn whenever success collapsed at the long budget
-    Row("rpmb", "cair-push-bcboth", "cair", "RobotPushMultiReach-v0", "cair",
-        ("env_bc_coef:0.4", "teach_bc_actions:'taken'")),
+    Row("rpmb", "cair-push-bcboth", "cair", "RobotPushMultiReach-v0", "cair", ("env_bc_coef:0.4", "teach_bc_actions:'taken'")),
+    # Teach's horizon shortened (teach_gamma 0.9 instead of the reference code's 0.99, fixed before any run): a
+    # teacher's +1/-1 judges the step it follows, and a shorter horizon bounds what Teach's critic can over-rate
+    # (+-10 instead of +-100) and how far its bootstrap compounds it
+    Row("rpmb", "cair-push-tgamma09", "cair", "RobotPushMultiReach-v0", "cair", ("teach_gamma:0.9",)),
     # a teacher who stops (hyperparams/cair_stops.yml: silent after 10,000 signals on reading B, 30,000 on
     # BipedalWalker-v3), with the paper's blend and with the trust following the teacher's engagement
     Row("rpmb", "cair-push-stops", "cair", "RobotPushMultiReach-v0", "cair_stops"),
@@ -282,7 +285,7 @@ PROFILES: dict[str, dict] = {
     # CAIR push and SAC cells (reused).
     "handover-long": {
         "seeds": [0, 1, 2],
-        "rows": ["rpmb/cair-push", "rpmb/sac", "rpmb/cair-push-envbc", "rpmb/cair-push-bcboth"],
+        "rows": ["rpmb/cair-push", "rpmb/sac", "rpmb/cair-push-envbc", "rpmb/cair-push-bcboth", "rpmb/cair-push-tgamma09"],
         "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000)},
         "params": [],
         "folder": "long",
