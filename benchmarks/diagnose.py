@@ -103,10 +103,10 @@ def rollouts(
     for episode in range(episodes):
         obs, _ = env.reset(seed=seed + episode)
         done, total, ever_at_goal, info, started = False, 0.0, False, {}, steps
-        values, feedback = [], []
+        critic_values, feedback = [], []
         while not done:
-            if critic is not None and len(values) < CHECKED_STATES:
-                values.append(critic[0](obs))
+            if critic is not None and len(critic_values) < CHECKED_STATES:
+                critic_values.append(critic[0](obs))
             if model is not None:
                 visited.append(normalize(obs) if normalize else obs)
                 mean_env, mean_teach, delta = learner_means(model, visited[-1])
@@ -126,7 +126,7 @@ def rollouts(
                 contact += int(state.contact)
                 ever_at_goal = ever_at_goal or state.goal_index is not None
         if critic is not None:
-            checked += earned_bounds(values, feedback, critic[1], bool(terminated))
+            checked += earned_bounds(critic_values, feedback, critic[1], bool(terminated))
         successes.append(float(info.get("is_success", np.nan)))
         for key, values in ball.items():
             values.append(float(info.get(key, np.nan)))
