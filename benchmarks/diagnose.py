@@ -148,10 +148,10 @@ def rollouts(
         result["ever_at_goal_frac"] = float(np.mean(reached))
         result["ball_off_table_frac"] = float(np.mean(ball["ball_off_table"]))
         result["steps_at_goal_mean"] = float(np.mean(ball["steps_at_goal"]))
-    if checked:
+    if critic is not None and checked:
         q, lower, upper = np.array(checked).T
         result["teach_critic"] = {
-            "gamma": critic[1] if critic else None,
+            "gamma": critic[1],
             "states": len(checked),
             "q_mean": float(q.mean()),
             "earned_lower_mean": float(lower.mean()),
