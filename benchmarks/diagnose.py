@@ -17,8 +17,9 @@ learners' own estimates there (``learners``: each critic's mean value of its act
 entropy coefficients; a critic outside the range the rewards allow has diverged). Along Teach's own trajectories,
 ``teach_critic``: Teach's critic on its actor's action in the first ``CHECKED_STATES`` states of each episode,
 against the discounted feedback that actor then earned from there (Teach's gamma), bounded by counting every step
-after the episode's end as +1 (``earned_upper``) or -1 (``earned_lower``); ``above_upper_frac`` is the share of
-states where the critic rates its actor above anything it could earn (over-estimation, as at a collapse).
+after the episode's end as +1 (``earned_upper``, which also counts the most entropy SAC's soft value can add, from
+Teach's entropy coefficient) or -1 (``earned_lower``); ``above_upper_frac`` is the share of states where the
+critic rates its actor above anything it could earn (over-estimation, as at a collapse).
 Writes ``diagnosis.json`` and ``diagnosis.png`` next to the model (or to ``--out``).
 """
 
@@ -85,14 +86,15 @@ def rollouts(
     feedback_key: str = "feedback",
     model: Any = None,
     normalize: Callable[[Any], Any] | None = None,
-    critic: tuple[Callable[[Any], float], float] | None = None,
+    critic: tuple[Callable[[Any], float], float, float] | None = None,
 ) -> dict[str, Any]:
     """
     Run ``episodes`` episodes (resets seeded ``seed``, ``seed + 1``, ...) acting ``act(obs)``; what it did.
     With ``model`` (a CAIR), also the trust and both learners' pre-squash means in every state visited
-    (``normalize``: the env's observation to the model's). With ``critic`` (``(value, gamma)``: ``value(obs)`` a
-    critic's value of the acting actor's action), ``teach_critic``: that value against the discounted feedback
-    earned from each of the first ``CHECKED_STATES`` states of every episode (see the module docstring).
+    (``normalize``: the env's observation to the model's). With ``critic`` (``(value, gamma, bonus)``: ``value(obs)`` a
+    critic's value of the acting actor's action, ``bonus`` as :func:`earned_bounds` takes it), ``teach_critic``: that
+    value against the discounted feedback earned from each of the first ``CHECKED_STATES`` states of every episode
+    (see the module docstring).
     """
     push_state = getattr(env.unwrapped, "push_state", None)
     steps = approved = spoken = contact = 0
@@ -126,7 +128,7 @@ def rollouts(
                 contact += int(state.contact)
                 ever_at_goal = ever_at_goal or state.goal_index is not None
         if critic is not None:
-            checked += earned_bounds(critic_values, feedback, critic[1], bool(terminated))
+            checked += earned_bounds(critic_values, feedback, critic[1], bool(terminated), critic[2])
         successes.append(float(info.get("is_success", np.nan)))
         for key, values in ball.items():
             values.append(float(info.get(key, np.nan)))
@@ -152,6 +154,7 @@ def rollouts(
         q, lower, upper = np.array(checked).T
         result["teach_critic"] = {
             "gamma": critic[1],
+            "entropy_bonus_per_step": critic[2],
             "states": len(checked),
             "q_mean": float(q.mean()),
             "earned_lower_mean": float(lower.mean()),
@@ -185,17 +188,31 @@ def rollouts(
 
 
 def earned_bounds(
-    values: list[float], feedback: list[float], gamma: float, terminated: bool
+    values: list[float], feedback: list[float], gamma: float, terminated: bool, bonus: float = 0.0
 ) -> list[tuple[float, float, float]]:
     """For each state ``t`` with a critic's value ``values[t]``: that value, and the discounted feedback earned from
-    ``t`` to the episode's end with every step after it counted as -1 and as +1 (none after a termination)."""
+    ``t`` to the episode's end with every step after it counted as -1 and as +1 (none after a termination).
+    ``bonus``: the most a soft critic's entropy term can add per step (``entropy_bonus``), from the step after ``t``
+    on, added to the upper bound; the term has no lower limit (a saturated policy), so the lower bound is the
+    feedback's alone."""
     rows = []
     for t, value in enumerate(values):
         rest = feedback[t:]
-        earned = float(np.sum(np.array(rest) * gamma ** np.arange(len(rest))))
+        discounts = gamma ** np.arange(len(rest))
+        earned = float(np.sum(np.array(rest) * discounts))
         tail = 0.0 if terminated else gamma ** len(rest) / (1.0 - gamma) if gamma < 1.0 else float("inf")
-        rows.append((value, earned - tail, earned + tail))
+        entropy = bonus * (float(np.sum(discounts[1:])) + tail) if bonus else 0.0
+        rows.append((value, earned - tail, earned + tail + entropy))
     return rows
+
+
+def entropy_bonus(model: Any) -> float:
+    """The most Teach's soft critic counts for its actor's entropy in one step: its entropy coefficient times the
+    largest entropy a tanh-squashed action can have, that of the uniform law on ``[-1, 1]^d`` (``d log 2``)."""
+    from sb3_cair.common.evaluation import entropy_coefficient_value
+
+    alpha = entropy_coefficient_value(model, ("teach_log_ent_coef", "teach_ent_coef_tensor"))
+    return float(alpha or 0.0) * int(np.prod(model.action_space.shape)) * float(np.log(2.0))
 
 
 def teach_critic_value(model: Any, normalize: Callable[[Any], Any] | None = None) -> Callable[[Any], float]:
@@ -224,7 +241,9 @@ def diagnose(
             key,
             model if which == "blend" else None,
             normalize,
-            (teach_critic_value(model, normalize), float(model.teach_gamma)) if which == "teach" else None,
+            (teach_critic_value(model, normalize), float(model.teach_gamma), entropy_bonus(model))
+            if which == "teach"
+            else None,
         )
         for which in ACTORS
     }

@@ -144,10 +144,12 @@ def test_diagnosis_counts_what_the_teacher_says_and_kappa_zero_blend_is_env():
             said.append(info["feedback"])
             steps += 1
             done = terminated or truncated
-        upper, lower = (0.0, 0.0) if terminated else (1 / (1 - gamma), -1 / (1 - gamma))
+        # the most a step can add to the soft value: Teach's entropy coefficient times 2 log 2 (two action dims)
+        bonus = model.teach_ent_coef * 2 * np.log(2)
+        upper, lower = (0.0, 0.0) if terminated else ((1 + bonus) / (1 - gamma), -1 / (1 - gamma))
         backwards = []
-        for value in reversed(said):
-            upper, lower = value + gamma * upper, value + gamma * lower
+        for value in reversed(said):  # the bonus counts from the next step in the episode on (the tail has its own)
+            upper, lower = value + gamma * (upper + (bonus if backwards else 0.0)), value + gamma * lower
             backwards.append((upper, lower))
         uppers += [u for u, _ in backwards[::-1][:20]]
         lowers += [v for _, v in backwards[::-1][:20]]
@@ -176,6 +178,8 @@ def test_earned_bounds_count_the_feedback_and_the_tail_beyond_a_truncated_episod
     assert earned_bounds([5.0, 0.0], [1.0, -1.0], 0.5, terminated=True) == [(5.0, 0.5, 0.5), (0.0, -1.0, -1.0)]
     # truncated: every step after the end counts as -1 (lower) or +1 (upper), 0.5**k / (1 - 0.5) from step k on
     assert earned_bounds([5.0, 0.0], [1.0, -1.0], 0.5, terminated=False) == [(5.0, 0.0, 1.0), (0.0, -2.0, 0.0)]
+    # an entropy bonus of 0.25 a step raises the upper bound from the next step on, the tail's steps included
+    assert earned_bounds([5.0, 0.0], [1.0, -1.0], 0.5, False, 0.25) == [(5.0, 0.0, 1.25), (0.0, -2.0, 0.25)]
 
 
 def test_diagnosis_acts_on_normalized_observations_when_given_a_normalizer():
