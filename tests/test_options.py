@@ -20,6 +20,7 @@ def test_defaults_are_the_papers():
     model = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL)
     assert model.policy.trust_measure == "kl" and model.policy.trust_filter is None
     assert model.teach_bc_coef == 0.0 and model.teach_updates_per_feedback is None and model.env_bc_coef == 0.0
+    assert model.teach_cql_coef == 0.0
 
 
 @pytest.mark.parametrize(
@@ -33,6 +34,9 @@ def test_defaults_are_the_papers():
         (dict(env_bc_coef=-1.0), "env_bc_coef"),
         (dict(env_bc_coef="some"), "env_bc_coef"),
         (dict(env_bc_coef=float("nan")), "env_bc_coef"),
+        (dict(teach_cql_coef=-0.5), "teach_cql_coef"),
+        (dict(teach_cql_coef="lots"), "teach_cql_coef"),
+        (dict(teach_cql_coef=float("inf")), "teach_cql_coef"),
         (dict(teach_bc_actions="all"), "teach_bc_actions"),
         (dict(teach_bc_actions=None), "teach_bc_actions"),
         (dict(teach_updates_per_feedback=0), "teach_updates_per_feedback"),
@@ -244,3 +248,48 @@ def test_approved_share_of_steps_is_logged(tmp_path):
     approved, rate, positive = (float(last[f"rollout/{k}"]) for k in keys)
     assert approved == pytest.approx(rate * positive, rel=1e-6)
     assert 0.0 < approved < rate
+
+
+def test_conservative_term_lowers_teachs_critic_on_its_actors_actions_below_the_buffers_and_touches_nothing_else():
+    """teach_cql_coef: Teach's critic comes to rate its actor's (sampled) actions below the actions its buffer holds,
+    by steps on its critic only."""
+    one_dim = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
+    env = CallableTeacher(InfoEnv(info_fn=lambda t: {}, action_space=one_dim), lambda *a: -1)
+    model = CAIR("MlpPolicy", env, batch_size=64, teach_cql_coef=1.0, policy_kwargs=SMALL, seed=0)
+    model.set_logger(configure(None, [""]))
+    rng = np.random.default_rng(0)
+    for _ in range(512):  # the blend took 0.9 everywhere, far from Teach's untrained actor (about 0)
+        obs = rng.uniform(-1, 1, (1, 3)).astype(np.float32)
+        model.teach_buffer.add(obs, obs, np.array([[0.9]], dtype=np.float32), np.array([-1.0]), np.array([False]), [{}])
+    obs_t, _ = model.policy.obs_to_tensor(rng.uniform(-1, 1, (64, 3)).astype(np.float32))
+
+    def gap():
+        with th.no_grad():
+            own = th.cat(model.teach_critic(obs_t, model.teach_actor(obs_t, deterministic=True)), dim=1)
+            taken = th.cat(model.teach_critic(obs_t, th.full((64, 1), 0.9)), dim=1)
+            return float((own - taken).mean())
+
+    names = ("teach_actor", "actor", "critic")
+    others = {name: [p.clone() for p in getattr(model, name).parameters()] for name in names}
+    before = gap()
+    model._train_teach_conservative(100, 64)
+    after = gap()
+    assert abs(before) < 0.5 and after < before - 1.0, (before, after)
+    for name, params in others.items():
+        assert all(th.equal(a, b) for a, b in zip(params, getattr(model, name).parameters(), strict=True)), name
+    assert model.logger.name_to_value["train/teach_cql_gap"] < 0.0
+
+
+def test_conservative_term_off_changes_nothing_and_on_runs_in_training(tmp_path):
+    def trained(**kwargs):
+        model = CAIR("MlpPolicy", taught_pendulum(), learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=0,
+                     **kwargs)  # fmt: skip
+        return model.learn(300)
+
+    default, off, on = trained(), trained(teach_cql_coef=0.0), trained(teach_cql_coef=1.0)
+    for name, value in default.policy.state_dict().items():
+        assert th.equal(value, off.policy.state_dict()[name]), name
+    assert "train/teach_cql_gap" in on.logger.name_to_value and "train/teach_cql_gap" not in default.logger.name_to_value
+    assert not th.equal(on.teach_critic.qf0[0].weight, default.teach_critic.qf0[0].weight)
+    on.save(tmp_path / "m")
+    assert CAIR.load(tmp_path / "m").teach_cql_coef == 1.0

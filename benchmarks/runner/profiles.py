@@ -152,6 +152,10 @@ HANDOVER_ROWS = [
     # teacher's +1/-1 judges the step it follows, and a shorter horizon bounds what Teach's critic can over-rate
     # (+-10 instead of +-100) and how far its bootstrap compounds it
     Row("rpmb", "cair-push-tgamma09", "cair", "RobotPushMultiReach-v0", "cair", ("teach_gamma:0.9",)),
+    # Teach's critic kept from over-rating its own actor's actions (CQL's conservative term against the blend's
+    # actions, weight 1: the scale of one step's feedback, fixed before any run), the remedy aimed at what section
+    # 17 found at every collapse, without pulling Teach's actor to the blend's actions as bcboth did
+    Row("rpmb", "cair-push-cql1", "cair", "RobotPushMultiReach-v0", "cair", ("teach_cql_coef:1.0",)),
     # a teacher who stops (hyperparams/cair_stops.yml: silent after 10,000 signals on reading B, 30,000 on
     # BipedalWalker-v3), with the paper's blend and with the trust following the teacher's engagement
     Row("rpmb", "cair-push-stops", "cair", "RobotPushMultiReach-v0", "cair_stops"),
@@ -285,7 +289,14 @@ PROFILES: dict[str, dict] = {
     # CAIR push and SAC cells (reused).
     "handover-long": {
         "seeds": [0, 1, 2],
-        "rows": ["rpmb/cair-push", "rpmb/sac", "rpmb/cair-push-envbc", "rpmb/cair-push-bcboth", "rpmb/cair-push-tgamma09"],
+        "rows": [
+            "rpmb/cair-push",
+            "rpmb/sac",
+            "rpmb/cair-push-envbc",
+            "rpmb/cair-push-bcboth",
+            "rpmb/cair-push-tgamma09",
+            "rpmb/cair-push-cql1",
+        ],
         "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000)},
         "params": [],
         "folder": "long",

@@ -46,6 +46,7 @@ from sb3_cair.cair.teach import (
     migrate_saved_state,
     setup_teach,
     teach_learner,
+    train_teach_conservative,
     train_towards_approved,
     train_towards_taken,
 )
@@ -124,6 +125,9 @@ class CAIR(FeedbackCollector, SAC):
     :param teach_bc_actions: which actions of Teach's buffer ``teach_bc_coef`` pulls towards: ``"approved"``
         (default: those with feedback +1) or ``"taken"`` (all of them, the blend's, whatever the feedback: TD3+BC's
         term for Teach, which learns from actions the blend took rather than its own, as ``env_bc_coef`` for Env)
+    :param teach_cql_coef: weight of a conservative term on Teach's critic (not in the paper; 0, the default, turns
+        it off): CQL's push-down of its actor's actions against the actions the blend took, so that Teach's critic
+        does not over-rate actions its data do not cover; see :func:`~sb3_cair.cair.teach.train_teach_conservative`
     :param teach_updates_per_feedback: ``None`` (default, the paper's): Teach does as many gradient steps as
         Env. A number ``r > 0``: ``r`` gradient steps per feedback transition stored since its last update, so
         that a teacher who speaks on a tenth of the steps costs a tenth of Teach's updates
@@ -156,6 +160,7 @@ class CAIR(FeedbackCollector, SAC):
     teach_ent_coef: str | float
     teach_bc_coef: float
     teach_bc_actions: str
+    teach_cql_coef: float
     env_bc_coef: float
     teach_updates_per_feedback: float | None
     engagement_window: int | None
@@ -207,6 +212,7 @@ class CAIR(FeedbackCollector, SAC):
         teach_ent_coef: str | float = 0.1,
         teach_bc_coef: float = 0.0,
         teach_bc_actions: str = "approved",
+        teach_cql_coef: float = 0.0,
         teach_updates_per_feedback: float | None = None,
         feedback_key: str = FEEDBACK_KEY,
         feedback_horizon: int = 100,
@@ -229,7 +235,8 @@ class CAIR(FeedbackCollector, SAC):
         teach_options = check_options(
             teach_learning_rate=teach_learning_rate, teach_buffer_size=teach_buffer_size, teach_gamma=teach_gamma,
             teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef, teach_bc_actions=teach_bc_actions,
-            teach_updates_per_feedback=teach_updates_per_feedback, engagement_window=engagement_window,
+            teach_cql_coef=teach_cql_coef, teach_updates_per_feedback=teach_updates_per_feedback,
+            engagement_window=engagement_window,
             consistency_prior=consistency_prior, env_bc_coef=env_bc_coef,
         )  # fmt: skip
         self._init_feedback(feedback_key, feedback_horizon)  # checked before SB3 builds anything
@@ -363,6 +370,8 @@ class CAIR(FeedbackCollector, SAC):
     _train_teach_towards_approved = train_towards_approved
     #: Env's actor steps on ``env_bc_coef * mean|Q_env| * ||pi_env(s) - a||^2`` over Env's buffer
     _train_env_towards_taken = train_towards_taken
+    #: Teach's critic steps on ``teach_cql_coef * mean(Q_teach(s, a_pi) - Q_teach(s, a))`` over Teach's buffer
+    _train_teach_conservative = train_teach_conservative
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
         # Env learner: SAC's update on the Env buffer (environment reward).
@@ -379,6 +388,8 @@ class CAIR(FeedbackCollector, SAC):
         if teach_steps > 0:
             with self._teach_learner():
                 super().train(teach_steps, batch_size)
+            if self.teach_cql_coef > 0.0:
+                self._train_teach_conservative(teach_steps, batch_size)
             if self.teach_bc_coef > 0.0:
                 self._train_teach_towards_approved(teach_steps, batch_size)
 

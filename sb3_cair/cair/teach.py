@@ -7,6 +7,7 @@ CAIR's Teach learner, apart from the algorithm that holds it:
 - ``entropy_coefficient``: Teach's entropy coefficient, set up by SAC's rule for ``ent_coef``;
 - ``TeachSchedule``: how many gradient steps Teach does per update (``teach_updates_per_feedback``);
 - ``train_towards_approved``: the optional term that pulls Teach's actor towards the approved actions;
+- ``train_teach_conservative``: the optional conservative term on Teach's critic (``teach_cql_coef``);
 - ``EngagementTrust``: the optional factor that makes the trust follow the teacher's engagement;
 - ``TeacherConsistency``: the optional factor from Policy Shaping's consistency of the teacher with Env's critic;
 - ``check_options``: the checks of CAIR's own constructor arguments, before SB3 builds anything, and
@@ -229,6 +230,36 @@ def train_towards_taken(model: CAIR, gradient_steps: int, batch_size: int) -> No
     train_towards_buffer(model, "env", model.env_bc_coef, gradient_steps, batch_size, approved_only=False)
 
 
+def train_teach_conservative(model: CAIR, gradient_steps: int, batch_size: int) -> None:
+    """
+    ``teach_cql_coef``: after Teach's gradient steps, as many steps of Teach's twin critics on
+    ``teach_cql_coef * mean_i(Q_i(s, a_pi) - Q_i(s, a))`` over batches from Teach's buffer, with ``a_pi`` sampled from
+    Teach's actor (as SAC's targets bootstrap from it, not differentiated) and ``a`` the action the blend took: CQL's
+    conservative term (Kumar et al. 2020) with Teach's policy as the distribution it pushes down, in place of
+    CQL(H)'s log-sum-exp. Teach learns from the blend's actions and bootstraps from its own; the term keeps its
+    critic from rating its actor's actions above the ones its data cover unless the TD targets hold them there.
+    Its gradient does not grow with the critic's values, so its weight is on the scale of one step's feedback (1).
+    These are steps of their own on the critic's optimizer, as :func:`train_towards_buffer`'s on the actor's (SAC's
+    ``train``, which Teach's update reuses, has no place for a term in its loss). The mean gap is logged as
+    ``train/teach_cql_gap``.
+    """
+    critic, actor, buffer = model.teach_critic, model.teach_actor, model.teach_buffer
+    gaps = []
+    for _ in range(gradient_steps):
+        data = buffer.sample(batch_size, env=model._vec_normalize_env)
+        with th.no_grad():
+            actions_pi, _ = actor.action_log_prob(data.observations)
+        q_pi = th.cat(critic(data.observations, actions_pi), dim=1)
+        q_data = th.cat(critic(data.observations, data.actions), dim=1)
+        gap = (q_pi - q_data).mean()
+        critic.optimizer.zero_grad()
+        (model.teach_cql_coef * gap).backward()
+        critic.optimizer.step()
+        gaps.append(float(gap.detach()))
+    if gaps:
+        model.logger.record("train/teach_cql_gap", float(np.mean(gaps)))
+
+
 class EngagementTrust:
     """
     The trust's engagement factor (``engagement_window``): ``min(1, r_w / r)``, with ``r_w`` the share of the last
@@ -362,6 +393,7 @@ def check_options(
     teach_bc_coef: Any,
     teach_updates_per_feedback: Any,
     teach_bc_actions: Any = "approved",
+    teach_cql_coef: Any = 0.0,
     engagement_window: Any,
     consistency_prior: Any,
     env_bc_coef: Any = 0.0,
@@ -369,6 +401,7 @@ def check_options(
     """Check CAIR's own arguments (each with what to pass instead); return them by name, numbers as numbers."""
     teach_bc_coef = _term_weight("teach_bc_coef", teach_bc_coef)
     env_bc_coef = _term_weight("env_bc_coef", env_bc_coef)
+    teach_cql_coef = _term_weight("teach_cql_coef", teach_cql_coef)
     if teach_bc_actions not in TEACH_BC_ACTIONS:
         raise ValueError(
             f"teach_bc_actions must be one of {TEACH_BC_ACTIONS} (the actions teach_bc_coef pulls Teach's actor "
@@ -406,7 +439,7 @@ def check_options(
     return dict(
         teach_learning_rate=teach_learning_rate, teach_buffer_size=int(teach_buffer_size), teach_gamma=float(teach_gamma),
         teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef, teach_bc_actions=teach_bc_actions,
-        teach_updates_per_feedback=teach_updates_per_feedback, env_bc_coef=env_bc_coef,
+        teach_updates_per_feedback=teach_updates_per_feedback, env_bc_coef=env_bc_coef, teach_cql_coef=teach_cql_coef,
         engagement_window=None if engagement_window is None else int(engagement_window),
         consistency_prior=None if consistency_prior is None else float(consistency_prior),
     )  # fmt: skip
