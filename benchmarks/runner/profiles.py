@@ -156,6 +156,9 @@ HANDOVER_ROWS = [
     # actions, weight 1: the scale of one step's feedback, fixed before any run), the remedy aimed at what section
     # 17 found at every collapse, without pulling Teach's actor to the blend's actions as bcboth did
     Row("rpmb", "cair-push-cql1", "cair", "RobotPushMultiReach-v0", "cair", ("teach_cql_coef:1.0",)),
+    # both learners' pathologies at once, each with the setting that fixed it alone (section 17: teach_gamma 0.9 kept
+    # Teach's critic in range while Env's diverged; env_bc_coef 0.4 kept Env's while Teach's collapsed)
+    Row("rpmb", "cair-push-tgamma09-envbc", "cair", "RobotPushMultiReach-v0", "cair", ("teach_gamma:0.9", "env_bc_coef:0.4")),
     # a teacher who stops (hyperparams/cair_stops.yml: silent after 10,000 signals on reading B, 30,000 on
     # BipedalWalker-v3), with the paper's blend and with the trust following the teacher's engagement
     Row("rpmb", "cair-push-stops", "cair", "RobotPushMultiReach-v0", "cair_stops"),
@@ -296,6 +299,7 @@ PROFILES: dict[str, dict] = {
             "rpmb/cair-push-bcboth",
             "rpmb/cair-push-tgamma09",
             "rpmb/cair-push-cql1",
+            "rpmb/cair-push-tgamma09-envbc",
         ],
         "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000)},
         "params": [],
