@@ -195,19 +195,26 @@ def test_env_bc_term_pulls_env_towards_the_buffers_actions_and_touches_nothing_e
     assert 0.0 < model.logger.name_to_value["train/bc_loss"] < before**2  # (the mean over the 200 steps)
 
 
-def test_env_bc_term_off_changes_nothing_and_on_runs_in_training(tmp_path):
+@pytest.mark.parametrize(
+    "option, value, logged, moved",
+    [
+        ("env_bc_coef", 0.5, "train/bc_loss", lambda m: m.actor.mu.weight),
+        ("teach_cql_coef", 1.0, "train/teach_cql_gap", lambda m: m.teach_critic.qf0[0].weight),
+    ],
+)
+def test_optional_term_off_changes_nothing_and_on_runs_in_training(tmp_path, option, value, logged, moved):
     def trained(**kwargs):
         model = CAIR("MlpPolicy", taught_pendulum(), learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=0,
                      **kwargs)  # fmt: skip
         return model.learn(300)
 
-    default, off, on = trained(), trained(env_bc_coef=0.0), trained(env_bc_coef=0.5)
-    for name, value in default.policy.state_dict().items():
-        assert th.equal(value, off.policy.state_dict()[name]), name
-    assert "train/bc_loss" in on.logger.name_to_value and "train/bc_loss" not in default.logger.name_to_value
-    assert not th.equal(on.actor.mu.weight, default.actor.mu.weight)
+    default, off, on = trained(), trained(**{option: 0.0}), trained(**{option: value})
+    for name, param in default.policy.state_dict().items():
+        assert th.equal(param, off.policy.state_dict()[name]), name
+    assert logged in on.logger.name_to_value and logged not in default.logger.name_to_value
+    assert not th.equal(moved(on), moved(default))
     on.save(tmp_path / "m")
-    assert CAIR.load(tmp_path / "m").env_bc_coef == 0.5
+    assert getattr(CAIR.load(tmp_path / "m"), option) == value
 
 
 def test_bc_term_runs_in_training():
@@ -278,18 +285,3 @@ def test_conservative_term_lowers_teachs_critic_on_its_actors_actions_below_the_
     for name, params in others.items():
         assert all(th.equal(a, b) for a, b in zip(params, getattr(model, name).parameters(), strict=True)), name
     assert model.logger.name_to_value["train/teach_cql_gap"] < 0.0
-
-
-def test_conservative_term_off_changes_nothing_and_on_runs_in_training(tmp_path):
-    def trained(**kwargs):
-        model = CAIR("MlpPolicy", taught_pendulum(), learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=0,
-                     **kwargs)  # fmt: skip
-        return model.learn(300)
-
-    default, off, on = trained(), trained(teach_cql_coef=0.0), trained(teach_cql_coef=1.0)
-    for name, value in default.policy.state_dict().items():
-        assert th.equal(value, off.policy.state_dict()[name]), name
-    assert "train/teach_cql_gap" in on.logger.name_to_value and "train/teach_cql_gap" not in default.logger.name_to_value
-    assert not th.equal(on.teach_critic.qf0[0].weight, default.teach_critic.qf0[0].weight)
-    on.save(tmp_path / "m")
-    assert CAIR.load(tmp_path / "m").teach_cql_coef == 1.0
