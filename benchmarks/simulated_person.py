@@ -17,7 +17,8 @@ person's time.
 
 Beside it, from the long profile's cells (the quick one's where the long one has none; no person): SAC alone and
 CAIR with the paper's teacher on every step (no delay, no error), their steps to the same bar converted to minutes
-at each pace.
+at each pace. ``--algo sac`` runs SAC alone with the same live settings: it hears no feedback, so it runs once per
+seed at the fastest of ``--paces``, and that run is read at each pace (``at_pace``).
 Writes ``--out`` (JSON), one row per env, pace and seed.
 """
 
@@ -138,6 +139,27 @@ def run(
     }
 
 
+def at_pace(row: dict[str, Any], pace: float, max_minutes: float) -> dict[str, Any]:
+    """SAC's run (``row``, at any pace) as it reads at ``pace``: SAC hears no feedback, so the pace only turns its
+    steps into minutes, and one run at the fastest pace stands for every slower one (its steps cover theirs). The
+    evaluations after ``max_minutes`` at ``pace`` are left out."""
+    if row["algo"] != "sac":
+        raise ValueError(f"only SAC's runs read at another pace; this one is {row['algo']!r}'s: run it at {pace:g}")
+    last = int(max_minutes * 60 * pace)
+    evaluations = [{**e, "minutes": e["steps"] / pace / 60} for e in row["evaluations"] if e["steps"] <= last]
+    metric, bar = TASKS[row["env_id"]]["bar"]
+    passed = next((e for e in evaluations if e[metric] >= bar), None)
+    return {
+        **row,
+        "pace": pace,
+        "max_minutes": max_minutes,
+        "evaluations": evaluations,
+        "minutes_to_bar": passed["minutes"] if passed else None,
+        "steps_to_bar": passed["steps"] if passed else None,
+        "read_from_pace": row["pace"],
+    }
+
+
 def long_profile_reference(env_id: str, paces: list[float]) -> dict[str, Any]:
     """SAC and CAIR (the paper's teacher on every step) from the long profile's cells (else the quick one's): steps to
     the bar, and the minutes they are at each pace."""
@@ -182,9 +204,15 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or str(HERE / "results" / f"simulated_person_{args.env}_{args.algo}.json")
     rows: list[dict[str, Any]] = []
     code = code_version()
-    for pace in args.paces:
+    # SAC's pace only turns its steps into minutes: one run per seed at the fastest pace stands for the others
+    paces = [max(args.paces)] if args.algo == "sac" else args.paces
+    for pace in paces:
         for seed in args.seeds:
-            rows.append(run(args.env, pace, seed, args.max_minutes, args.eval_every, args.eval_episodes, args.algo))
+            done = run(args.env, pace, seed, args.max_minutes, args.eval_every, args.eval_episodes, args.algo)
+            if args.algo == "sac":
+                rows.extend(at_pace(done, p, args.max_minutes) for p in args.paces)
+            else:
+                rows.append(done)
             result = {  # written after every run, so that a sitting cut short keeps the runs it finished
                 "command": f"python benchmarks/simulated_person.py --env {args.env} --algo {args.algo} "
                 f"--paces {' '.join(f'{p:g}' for p in args.paces)} --seeds {' '.join(map(str, args.seeds))} "
