@@ -16,7 +16,8 @@ does). Every ``--eval-every`` steps (5,000, the long profile's schedule) the det
 person's time.
 
 Beside it, from the long profile's cells (the quick one's where the long one has none; no person): SAC alone and
-CAIR with the paper's teacher on every step (no delay, no error), their steps to the same bar converted to minutes
+CAIR with the paper's teacher on every step (no delay, no error; on Robot Push Multi also with the goal-push rule
+the person judges with), their steps to the same bar converted to minutes
 at each pace. ``--algo sac`` runs SAC alone with the same live settings: it hears no feedback, so it runs once per
 seed at the fastest of ``--paces``, and that run is read at each pace (``at_pace``).
 Writes ``--out`` (JSON), one row per env, pace and seed.
@@ -166,7 +167,8 @@ def long_profile_reference(env_id: str, paces: list[float]) -> dict[str, Any]:
     task = TASKS[env_id]
     metric, bar = task["bar"]
     rows: dict[str, Any] = {}
-    for row in ("sac", "cair-seeable" if env_id.startswith("Bipedal") else "cair-push"):
+    # CAIR with the paper's teacher, and on Robot Push Multi with the person's own rule too (goal-push)
+    for row in ("sac", "cair-seeable") if env_id.startswith("Bipedal") else ("sac", "cair-push", "cair-goalpush"):
         per_seed = {}
         cells = HERE / "results" / "long" / task["long"] / row
         if not cells.exists():  # not run at the long budget yet: the quick profile's cells (20,000 steps)
