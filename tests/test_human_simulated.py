@@ -47,6 +47,9 @@ def test_presses_follow_the_frames_after_a_reaction_at_most_three_a_second_some_
     stats = person.stats()
     assert 280 <= stats["decisions"] <= 3 * 300 and stats["presses"] <= stats["decisions"]
     assert 0.05 < stats["errors"] / stats["decisions"] < 0.15  # 10% wrong
+    assert stats["good"] + stats["bad"] == stats["decisions"] and stats["good"] == stats["good_right"] + stats["good_wrong"]
+    rule_good = stats["good_right"] + stats["errors"] - stats["good_wrong"]  # the rule's "good"s, some pressed "bad"
+    assert 0.05 < stats["good_wrong"] / (stats["decisions"] - rule_good) < 0.15  # 10% of the rule's "bad"s flipped
     assert source.mode == "press"
     credited = [info for info in infos if info["feedback"] != 0]
     assert len(credited) >= 0.9 * stats["presses"]  # almost every press lands in the window of frames it is about

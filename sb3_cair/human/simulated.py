@@ -112,6 +112,8 @@ class SimulatedPerson(gym.Wrapper):
         self._streak_value, self._streak_since = 0, 0.0  # the decision the recent ones agree on, since when
         self._flips: deque[float] = deque(maxlen=2)  # when the held value last changed
         self.decisions = self.presses = self.errors = 0
+        #: decisions by the rule's judgement and the person's: (rule, person) -> count, e.g. (-1, 1) a wrong "good"
+        self.judged: dict[tuple[int, int], int] = {(1, 1): 0, (1, -1): 0, (-1, 1): 0, (-1, -1): 0}
 
     @property
     def render_mode(self) -> str | None:  # type: ignore[override]
@@ -151,8 +153,10 @@ class SimulatedPerson(gym.Wrapper):
         if value == 0:
             return
         self.decisions += 1
+        rule = value = 1 if value > 0 else -1
         if self.rng.random() < self.error_rate:
             value, self.errors = -value, self.errors + 1
+        self.judged[rule, value] += 1
         self.clock.at(seen + self.rng.uniform(*self.reaction), self._act(seen, value))
 
     def _act(self, seen: float, value: int) -> Callable[[], None]:
@@ -181,4 +185,16 @@ class SimulatedPerson(gym.Wrapper):
         return act
 
     def stats(self) -> dict[str, Any]:
-        return {"decisions": self.decisions, "presses": self.presses, "errors": self.errors}
+        """Counts of decisions, presses and errors, and the decisions by sign: ``good`` / ``bad`` the person's,
+        ``good_right`` the "good"s the rule agrees with, ``good_wrong`` those it does not (a wrong "good" is the
+        noise that buries a rule's rare approvals)."""
+        j = self.judged
+        return {
+            "decisions": self.decisions,
+            "presses": self.presses,
+            "errors": self.errors,
+            "good": j[1, 1] + j[-1, 1],
+            "bad": j[1, -1] + j[-1, -1],
+            "good_right": j[1, 1],
+            "good_wrong": j[-1, 1],
+        }
