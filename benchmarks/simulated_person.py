@@ -17,9 +17,9 @@ person's time.
 
 Beside it, from the long profile's cells (the quick one's where the long one has none; no person): SAC alone and
 CAIR with the paper's teacher on every step (no delay, no error; on Robot Push Multi also with the goal-push rule
-the person judges with), their steps to the same bar converted to minutes
-at each pace. ``--algo sac`` runs SAC alone with the same live settings: it hears no feedback, so it runs once per
-seed at the fastest of ``--paces``, and that run is read at each pace (``at_pace``).
+the person judges with), their steps to the same bar converted to minutes at each pace. ``--algo sac`` runs SAC
+alone with the same live settings: it hears no feedback, so it runs once per seed at the fastest of ``--paces``, and
+that run is read at each pace (``at_pace``).
 Writes ``--out`` (JSON), one row per env, pace and seed.
 """
 
@@ -162,8 +162,8 @@ def at_pace(row: dict[str, Any], pace: float, max_minutes: float) -> dict[str, A
 
 
 def long_profile_reference(env_id: str, paces: list[float]) -> dict[str, Any]:
-    """SAC and CAIR (the paper's teacher on every step) from the long profile's cells (else the quick one's): steps to
-    the bar, and the minutes they are at each pace."""
+    """SAC and CAIR (the paper's teacher on every step; on Robot Push Multi the goal-push rule's too) from the long
+    profile's cells (else the quick one's): steps to the bar, and the minutes they are at each pace."""
     task = TASKS[env_id]
     metric, bar = task["bar"]
     rows: dict[str, Any] = {}
