@@ -66,6 +66,12 @@ def sac_entry(env_id: str) -> str | None:
     return resolve_conf_file("sac", env_id, None) or str(Path(rl_zoo3.__file__).parent / "hyperparams" / "sac.yml")
 
 
+def first_at_bar(env_id: str, evaluations: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """The first evaluation that passes the task's bar, or ``None``."""
+    metric, bar = TASKS[env_id]["bar"]
+    return next((e for e in evaluations if e[metric] >= bar), None)
+
+
 def run(
     env_id: str, pace: float, seed: int, max_minutes: float, eval_every: int, eval_episodes: int, algo: str = "cair"
 ) -> dict[str, Any]:
@@ -121,7 +127,7 @@ def run(
             return minutes(self.num_timesteps) < max_minutes
 
     model.learn(int(max_minutes * 60 * pace) + eval_every, callback=Evaluate())
-    passed = next((e for e in evaluations if e[metric] >= bar), None)
+    passed = first_at_bar(env_id, evaluations)
     return {
         "algo": algo,
         "env_id": env_id,
@@ -148,8 +154,7 @@ def at_pace(row: dict[str, Any], pace: float, max_minutes: float) -> dict[str, A
         raise ValueError(f"only SAC's runs read at another pace; this one is {row['algo']!r}'s: run it at {pace:g}")
     last = int(max_minutes * 60 * pace)
     evaluations = [{**e, "minutes": e["steps"] / pace / 60} for e in row["evaluations"] if e["steps"] <= last]
-    metric, bar = TASKS[row["env_id"]]["bar"]
-    passed = next((e for e in evaluations if e[metric] >= bar), None)
+    passed = first_at_bar(row["env_id"], evaluations)
     return {
         **row,
         "pace": pace,

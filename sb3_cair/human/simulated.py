@@ -111,7 +111,7 @@ class SimulatedPerson(gym.Wrapper):
         self._last_decision = -np.inf
         self._streak_value, self._streak_since = 0, 0.0  # the decision the recent ones agree on, since when
         self._flips: deque[float] = deque(maxlen=2)  # when the held value last changed
-        self.decisions = self.presses = self.errors = 0
+        self.presses = 0
         #: decisions by the rule's judgement and the person's: (rule, person) -> count, e.g. (-1, 1) a wrong "good"
         self.judged: dict[tuple[int, int], int] = {(1, 1): 0, (1, -1): 0, (-1, 1): 0, (-1, -1): 0}
 
@@ -152,10 +152,9 @@ class SimulatedPerson(gym.Wrapper):
         value = self._judgements[frame.seq]
         if value == 0:
             return
-        self.decisions += 1
         rule = value = 1 if value > 0 else -1
         if self.rng.random() < self.error_rate:
-            value, self.errors = -value, self.errors + 1
+            value = -value
         self.judged[rule, value] += 1
         self.clock.at(seen + self.rng.uniform(*self.reaction), self._act(seen, value))
 
@@ -190,9 +189,9 @@ class SimulatedPerson(gym.Wrapper):
         noise that buries a rule's rare approvals)."""
         j = self.judged
         return {
-            "decisions": self.decisions,
+            "decisions": sum(j.values()),
             "presses": self.presses,
-            "errors": self.errors,
+            "errors": j[1, -1] + j[-1, 1],
             "good": j[1, 1] + j[-1, 1],
             "bad": j[1, -1] + j[-1, -1],
             "good_right": j[1, 1],
