@@ -159,6 +159,9 @@ HANDOVER_ROWS = [
     # both learners' pathologies at once, each with the setting that fixed it alone (section 17: teach_gamma 0.9 kept
     # Teach's critic in range while Env's diverged; env_bc_coef 0.4 kept Env's while Teach's collapsed)
     Row("rpmb", "cair-push-tgamma09-envbc", "cair", "RobotPushMultiReach-v0", "cair", ("teach_gamma:0.9", "env_bc_coef:0.4")),
+    # the same two values on BipedalWalker-v3, where Env's critic diverged too (section 17: +5,782 at 100,000 steps)
+    # and where the paper says CAIR is overtaken: one setting for both tasks, nothing tuned for this one
+    Row("bw", "cair-seeable-tgamma09-envbc", "cair", "BipedalWalker-v3", "cair", ("teach_gamma:0.9", "env_bc_coef:0.4")),
     # a teacher who stops (hyperparams/cair_stops.yml: silent after 10,000 signals on reading B, 30,000 on
     # BipedalWalker-v3), with the paper's blend and with the trust following the teacher's engagement
     Row("rpmb", "cair-push-stops", "cair", "RobotPushMultiReach-v0", "cair_stops"),
