@@ -361,6 +361,18 @@ def test_a_time_limit_starts_only_the_cells_that_fit_and_lists_the_others(tmp_pa
     assert backend.submitted == [c.label for c in cells]
 
 
+def test_progress_counts_a_resumed_cells_speed_from_the_step_it_resumed_at(tmp_path):
+    runner = _runner()
+    (cell,) = runner.cell.make_cells("long", tmp_path, ["rpm/cair-push"], [0])
+    # 62,000 of 100,000 steps after 200 s, resumed at 60,000: 10 steps/s, so 3,800 s left (not 38,000 / 310 a second)
+    report = runner.cli.progress([(cell, 62_000, 200.0)], 0, 0, 0, 1, time.time(), {cell.label: 60_000})
+    assert "~1h03m left" in report
+    fresh = runner.cli.progress([(cell, 2_000, 200.0)], 0, 0, 0, 1, time.time())
+    assert "~2h43m left" in fresh  # 98,000 steps at 10 a second
+    just_resumed = runner.cli.progress([(cell, 60_000, 5.0)], 0, 0, 0, 1, time.time(), {cell.label: 60_000})
+    assert "~? left" in just_resumed  # no step made yet in this sitting: nothing to go by
+
+
 class _SlowFinishingBackend(_InstantBackend):
     """One cell at a time, each recorded as finished after two hours of wall-clock."""
 

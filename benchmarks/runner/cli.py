@@ -22,12 +22,24 @@ def fmt_time(seconds: float) -> str:
     return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m" if seconds >= 3600 else f"{seconds // 60}m{seconds % 60:02d}s"
 
 
-def progress(running: list[tuple[Cell, int, float]], waiting: int, queued_steps: int, done: int, total: int, t0: float) -> str:
-    """A progress report: cells done, each running cell's (cell, steps so far, seconds so far), and an ETA."""
+def progress(
+    running: list[tuple[Cell, int, float]],
+    waiting: int,
+    queued_steps: int,
+    done: int,
+    total: int,
+    t0: float,
+    resumed_at: dict[str, int] | None = None,
+) -> str:
+    """
+    A progress report: cells done, each running cell's (cell, steps so far, seconds so far), and an ETA. A cell that
+    resumed from a checkpoint counts its speed from the step it resumed at (``resumed_at``, by label), not from 0.
+    """
     lines = [f"[{fmt_time(time.time() - t0)}] cells done {done}/{total}, running {len(running)}, waiting {waiting}"]
     rates = []
     for cell, steps, elapsed in running:
-        rate = steps / elapsed if elapsed > 0 else 0.0
+        made = steps - (resumed_at or {}).get(cell.label, 0)
+        rate = made / elapsed if elapsed > 0 and made > 0 else 0.0
         rates.append(rate)
         left = (cell.budget.steps - steps) / rate if rate > 0 else float("nan")
         eta = fmt_time(left) if left == left else "?"
@@ -144,6 +156,7 @@ def run_profile(
     done, failed, total = len(cells) - len(pending), [], len(cells)
     t0 = last_report = time.time()
     pending, left = list(pending), []
+    resumed_at: dict[str, int] = {}
     while pending or backend.running():
         while pending and backend.has_room():
             cell = pending.pop(0)
@@ -153,6 +166,8 @@ def run_profile(
                 print(f"later  {cell.label}: about {fmt_time(expected)}, "
                       f"{fmt_time(max(deadline - time.time(), 0))} left", flush=True)  # fmt: skip
                 continue
+            point = cell.resume_point()
+            resumed_at[cell.label] = point[1] if point else 0
             backend.submit(cell)
             estimated = f" (about {fmt_time(expected)})" if expected is not None else ""
             print(f"start  {cell.label}{estimated}", flush=True)
@@ -166,7 +181,8 @@ def run_profile(
         if time.time() - last_report >= progress_every and backend.running():
             running = backend.progress()
             queued = pending + backend.waiting()
-            print(progress(running, len(queued), sum(c.budget.steps for c in queued), done, total, t0), flush=True)
+            print(progress(running, len(queued), sum(c.budget.steps for c in queued), done, total, t0, resumed_at),
+                  flush=True)
             last_report = time.time()
     print(f"finished: {done}/{total} cells done" + (f", failed: {failed}" if failed else "")
           + (f", left for a later sitting (would not finish in time): {left}" if left else ""))  # fmt: skip
