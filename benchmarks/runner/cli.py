@@ -181,8 +181,7 @@ def run_profile(
         if time.time() - last_report >= progress_every and backend.running():
             running = backend.progress()
             queued = pending + backend.waiting()
-            print(progress(running, len(queued), sum(c.budget.steps for c in queued), done, total, t0, resumed_at),
-                  flush=True)
+            print(progress(running, len(queued), sum(c.budget.steps for c in queued), done, total, t0, resumed_at), flush=True)
             last_report = time.time()
     print(f"finished: {done}/{total} cells done" + (f", failed: {failed}" if failed else "")
           + (f", left for a later sitting (would not finish in time): {left}" if left else ""))  # fmt: skip
