@@ -397,6 +397,21 @@ def test_a_time_limit_judges_each_cell_by_the_cells_finished_so_far_in_the_same_
     assert "later  rpm/sac/seed_2: about 2h00m" in out
 
 
+def test_a_resumed_cell_is_estimated_by_the_steps_it_has_left(tmp_path):
+    runner = _runner()
+    done, resumed = runner.cell.make_cells("long", tmp_path, ["rpm/sac"], [0, 1])
+    _finished(done, 1800.0)  # 100,000 steps in half an hour
+    assert runner.cell.estimate_seconds(resumed, tmp_path) == pytest.approx(1800.0)
+    # an unfinished attempt that left a checkpoint at 60,000 steps
+    run_folder = resumed.folder / "logs" / "sac" / "RobotPushMulti-v0_1"
+    run_folder.mkdir(parents=True)
+    (run_folder / "rl_model_60000_steps.zip").write_bytes(b"")
+    (run_folder / "rl_model_latest.json").write_text(json.dumps({"model": "rl_model_60000_steps.zip", "num_timesteps": 60000}))
+    (resumed.folder / "cell.json").write_text(json.dumps({"status": "started"}))
+    assert resumed.resume_point()[1] == 60_000
+    assert runner.cell.estimate_seconds(resumed, tmp_path) == pytest.approx(720.0)
+
+
 def test_the_bipedalwalker_table_sets_the_early_evaluations_beside_the_late_ones():
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import summarize

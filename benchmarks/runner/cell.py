@@ -137,9 +137,9 @@ def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[
 
 def estimate_seconds(cell: Cell, results: Path) -> float | None:
     """
-    How long ``cell`` should take: its budget times the seconds per env step of the slowest finished cell of the
-    same row (task and name) in this profile's folder, or, if it has none, in any other profile's folder under
-    ``results``; None when no such cell has finished.
+    How long ``cell`` should take: the steps it has left (its budget, less the checkpoint it resumes from) times the
+    seconds per env step of the slowest finished cell of the same row (task and name) in this profile's folder, or,
+    if it has none, in any other profile's folder under ``results``; None when no such cell has finished.
     """
     profile_folder = cell.folder.parents[2]
     rates: dict[bool, list[float]] = {True: [], False: []}  # same profile folder?
@@ -151,7 +151,8 @@ def estimate_seconds(cell: Cell, results: Path) -> float | None:
         except (ValueError, KeyError, TypeError, ZeroDivisionError):
             continue  # a marker from before cells recorded their budget, or not one of ours
     chosen = rates[True] or rates[False]
-    return max(chosen) * cell.budget.steps if chosen else None
+    point = cell.resume_point()
+    return max(chosen) * (cell.budget.steps - (point[1] if point else 0)) if chosen else None
 
 
 # What runs a cell, on this machine or on a Ray worker. Self-contained (standard library only, no globals of this
