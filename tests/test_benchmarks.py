@@ -34,6 +34,8 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     for cell in cells:
         record = json.loads(cell.read_text())
         assert record["command"][0] == "python" and record["python"].count(".") == 2
+        # what else the machine ran meanwhile, for wall-clock comparisons
+        assert 0 < record["cpu_seconds"] <= record["wall_seconds"] * 1.5 and record["load_average"]["samples"] >= 1
         recorded = [cell] + list(cell.parent.glob("logs/*/*/*/*.yml")) + list(cell.parent.glob("logs/*/*/*/command.txt"))
         for path in recorded:
             assert str(ROOT) not in path.read_text() and sys.executable not in path.read_text(), path
@@ -395,6 +397,29 @@ def test_a_time_limit_judges_each_cell_by_the_cells_finished_so_far_in_the_same_
     out = capsys.readouterr().out
     assert backend.submitted == ["rpm/sac/seed_1"] and "start  rpm/sac/seed_1 (about 30m00s)" in out
     assert "later  rpm/sac/seed_2: about 2h00m" in out
+
+
+def test_the_load_meter_reads_a_cells_cpu_seconds_and_the_machines_load():
+    runner = _runner()
+    from runner.backend import LoadMeter
+
+    burn = "import time\nwhile time.process_time() < 0.6: pass"  # 0.6 s of CPU, however loaded the machine is
+    process = subprocess.Popen([sys.executable, "-c", burn])
+    meter = LoadMeter(process.pid)
+    while True:
+        meter.sample()
+        if process.poll() is not None:
+            break
+        time.sleep(0.05)
+    summary = meter.summary()
+    assert runner is not None and process.returncode == 0
+    # the interpreter's start-up adds a little; the last reading is the exited process's own
+    assert 0.6 <= summary["cpu_seconds"] < 2.0
+    assert summary["load_average"]["samples"] == len(meter.loads) >= 2
+    assert 0 <= summary["load_average"]["mean"] <= summary["load_average"]["max"]
+    assert summary["cores"] == os.cpu_count()
+    meter.sample()  # reaped: nothing to read, the last reading stays
+    assert meter.summary()["cpu_seconds"] == summary["cpu_seconds"]
 
 
 def test_a_resumed_cell_is_estimated_by_the_steps_it_has_left(tmp_path):

@@ -203,6 +203,7 @@ def test_the_ray_task_runs_the_command_in_a_cell_folder_and_sends_back_its_files
     board = Board()
     outcome, files = runner.ray_backend.ray_cell(["-c", script], "rpm/sac/seed_0", str(folder), shared, board)
     assert outcome["returncode"] == 0 and outcome["python"].count(".") == 2 and outcome["code"] not in ("", "?")
+    assert outcome["cpu_seconds"] >= 0 and outcome["load_average"]["samples"] >= 1  # the worker node's load
     assert board.calls[0] == ("rpm/sac/seed_0",)
     if shared:
         assert files is None and not (folder / "leftover.txt").exists()

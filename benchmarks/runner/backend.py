@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import subprocess
 import sys
@@ -67,3 +68,37 @@ def launch(args: list[str], folder: Path, kill_with_parent: bool = False) -> sub
     with open(folder / "train.log", "w") as log:  # the child keeps its own handle
         return subprocess.Popen([sys.executable, *args], stdout=log, stderr=subprocess.STDOUT, env=env, cwd=folder,
                                 preexec_fn=_die_with_parent if kill_with_parent else None)  # fmt: skip
+
+
+class LoadMeter:
+    """
+    What else the machine ran while a cell ran, for wall-clock comparisons: the 1-minute load average, sampled each
+    time ``sample`` is called, and the CPU seconds of the cell's process (its own, all its threads; Linux's
+    ``/proc``). Call ``sample`` before reaping the process, so that its last reading is its final one.
+    """
+
+    def __init__(self, pid: int) -> None:
+        self.pid = pid
+        self.loads: list[float] = []
+        self.cpu_seconds: float | None = None
+
+    def sample(self) -> None:
+        with contextlib.suppress(OSError):  # no load average on this system
+            self.loads.append(os.getloadavg()[0])
+        try:
+            with open(f"/proc/{self.pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()  # after the command's name, which may hold spaces
+            self.cpu_seconds = (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+        except (OSError, IndexError, ValueError):
+            pass  # not Linux, or the process already reaped: keep the last reading
+
+    def summary(self) -> dict:
+        """For cell.json: the load average's mean and max over the samples, the CPU seconds, and the cores."""
+        loads = self.loads
+        return {
+            "load_average": {"mean": round(sum(loads) / len(loads), 2), "max": round(max(loads), 2), "samples": len(loads)}
+            if loads
+            else None,
+            "cpu_seconds": round(self.cpu_seconds, 1) if self.cpu_seconds is not None else None,
+            "cores": os.cpu_count(),
+        }

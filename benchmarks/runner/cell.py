@@ -96,7 +96,8 @@ class Cell:
     def record(self, outcome: dict) -> bool:
         """Write the cell's ``cell.json`` from what running it gave (see ``execute``); True if it is done. A resumed
         cell's ``wall_seconds`` is its training's (the sittings' up to the checkpoint they went on from, and the
-        last one's); ``sittings`` has every sitting's seconds, the work lost after a checkpoint included."""
+        last one's); ``sittings`` has every sitting's seconds, the work lost after a checkpoint included. The machine's
+        load and the process's CPU seconds (``LoadMeter``) are the last sitting's."""
         ok = outcome["returncode"] == 0 and any(self.folder.glob("logs/*/*/evaluations.npz"))
         marker = json.loads((self.folder / "cell.json").read_text()) if (self.folder / "cell.json").exists() else {}
         sittings = [*marker.get("sittings", []), {"until": "done" if ok else "failed",

@@ -9,7 +9,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from .backend import Backend, launch
+from .backend import Backend, LoadMeter, launch
 from .cell import Cell, make_portable, steps_done
 from .version import code_version
 
@@ -22,6 +22,7 @@ def start(cell: Cell) -> subprocess.Popen:
     process = launch(cell.command(resume_from)[1:], cell.folder)
     process.started = time.time()  # type: ignore[attr-defined]
     process.code = code  # type: ignore[attr-defined]
+    process.meter = LoadMeter(process.pid)  # type: ignore[attr-defined]
     return process
 
 
@@ -35,6 +36,7 @@ def finish(cell: Cell, process: subprocess.Popen) -> bool:
         "wall_seconds": round(elapsed, 1),
         "code": process.code,  # type: ignore[attr-defined]
         "niceness": os.nice(0),
+        **process.meter.summary(),  # type: ignore[attr-defined]
     }
     return cell.record(outcome)
 
@@ -61,6 +63,7 @@ class LocalBackend(Backend):
         time.sleep(timeout)
         finished = []
         for pid, (cell, process) in list(self.processes.items()):
+            process.meter.sample()  # type: ignore[attr-defined]
             if process.poll() is not None:
                 del self.processes[pid]
                 finished.append((cell, finish(cell, process), time.time() - process.started))  # type: ignore[attr-defined]

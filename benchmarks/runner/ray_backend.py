@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from .backend import Backend, launch
+from .backend import Backend, LoadMeter, launch
 from .cell import Cell, clean_checkpoints, make_portable, steps_done
 from .version import code_version, installed_package_folder
 
@@ -23,7 +23,11 @@ def execute(args: list[str], folder: Path, report=None) -> dict:
     code = code_version()  # the code the cell is about to import, on the machine that runs it
     started = time.time()
     process = launch(args, folder, kill_with_parent=True)
-    while process.poll() is None:
+    meter = LoadMeter(process.pid)
+    while True:
+        meter.sample()  # before reaping, so that the last reading is the process's final one
+        if process.poll() is not None:
+            break
         time.sleep(2.0)
         if report is not None:
             report(steps_done(folder), time.time() - started)
@@ -36,6 +40,7 @@ def execute(args: list[str], folder: Path, report=None) -> dict:
         "code": code,
         "node": platform.node(),
         "niceness": os.nice(0),  # Ray runs its workers, and so the cells, at niceness 15 unless told otherwise
+        **meter.summary(),  # the worker's node's load
     }
 
 
