@@ -8,7 +8,8 @@ Robot Push Multi (both readings): success, mean of all evaluations, and at the e
 ball (ever at a goal, off the table, steps at a goal: means of all evaluations) and the best evaluation.
 BipedalWalker-v3: return, mean of the
 evaluations from half the budget (15,000 of the quick profile's 30,000 steps). Both: the row's last evaluation
-by the time SAC's run with the same seed finished ("at SAC's wall-clock"), next to SAC's final evaluation.
+by the time SAC's run with the same seed finished ("at SAC's wall-clock"), next to SAC's final evaluation, and each
+cell's wall-clock with the machine's mean load average while it ran (cells from before run.py recorded it: none).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ def table(runs: list[Run], task: str, only: list[str] | None) -> list[str]:
     metric = "success, mean of all evaluations" if rpm else "return, mean from half the budget"
     ball = " | ".join(f"{name}, mean" for name in BALL_KEYS.values()) + " | best evaluation | " if rpm else ""
     lines = [
-        f"| row | seed | {metric} | at the end | {ball}at SAC's wall-clock (SAC's final) | wall-clock (min) |",
+        f"| row | seed | {metric} | at the end | {ball}at SAC's wall-clock (SAC's final) | wall-clock (min; load average) |",
         "|---|---|---|---|" + ("---|" * (len(BALL_KEYS) + 1) if rpm else "") + "---|---|",
     ]
     for name in sorted(rows):
@@ -57,7 +58,7 @@ def table(runs: list[Run], task: str, only: list[str] | None) -> list[str]:
                 extra = " | ".join(shown) + f" | {run.values.max():.2f} | "
             lines.append(
                 f"| {name} | {run.seed} | {late_mean(run, task):.2f} | {run.values[-1]:.2f} | {extra}{when} | "
-                f"{run.wall_total / 60:.1f} |"
+                f"{run.wall_total / 60:.1f}{f'; {run.load:.1f}' if run.load is not None else ''} |"
             )
     return lines
 

@@ -42,6 +42,7 @@ class Run:
     # Robot Push Multi: each BALL_KEYS value at each point (mean over episodes), where the cell's evaluations recorded it
     ball: dict[str, np.ndarray] = field(default_factory=dict)
     cost_total: float | None = None  # seconds of every sitting of the cell, the work a kill lost included
+    load: float | None = None  # the machine's mean 1-minute load average while the cell's last sitting ran
 
 
 def _wall_clock(cell: Path, steps: np.ndarray) -> np.ndarray:
@@ -71,7 +72,8 @@ def load_runs(results: Path) -> list[Run]:
                 _wall_clock(cell, steps), record["wall_seconds"], record["command"],
                 record.get("code", "not recorded"), record.get("finished", "?"),
                 record.get("budget", {}).get("steps", int(steps[-1])), ball,
-                sum(s["seconds"] or 0.0 for s in record.get("sittings", [])) or record["wall_seconds"])
+                sum(s["seconds"] or 0.0 for s in record.get("sittings", [])) or record["wall_seconds"],
+                (record.get("load_average") or {}).get("mean"))
         )  # fmt: skip
     return runs
 

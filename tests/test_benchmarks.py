@@ -2,6 +2,7 @@
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -59,6 +60,7 @@ def test_smoke_profile_runs_resumes_and_reports(tmp_path):
     assert "| sac | 1 |" in only_sac and "| cair-push | 1 |" not in only_sac and (tmp_path / "rpm_steps.png").exists()
     per_seed = run(["benchmarks/per_seed.py", str(tmp_path / "smoke")])
     assert "| cair-push | 0 |" in per_seed and "| sac | 0 |" in per_seed and "at SAC's wall-clock" in per_seed
+    assert re.search(r"\| \d+\.\d; \d+\.\d \|", per_seed)  # each cell's wall-clock, with the machine's load beside it
     # The diagnosis of the CAIR cell re-creates its teacher from the cell's config.
     cair_cell = tmp_path / "smoke" / "rpm" / "cair-push" / "seed_0"
     run(["benchmarks/diagnose.py", str(cair_cell), "--episodes", "1", "--out", str(tmp_path / "diag")])
