@@ -365,6 +365,21 @@ def test_a_time_limit_starts_only_the_cells_that_fit_and_lists_the_others(tmp_pa
     assert backend.submitted == [c.label for c in cells]
 
 
+def test_the_confirmation_seeds_run_only_in_their_own_profile(tmp_path):
+    runner = _runner()
+    reserved = runner.profiles.RESERVED_SEEDS
+    assert sorted(reserved) == [6, 7, 8]
+    for name, spec in runner.profiles.PROFILES.items():  # no other profile lists them among its seeds
+        assert name == "handover-confirm" or not set(spec["seeds"]) & set(reserved), name
+    with pytest.raises(SystemExit, match=r"seeds \[6, 8\] are reserved for the profile 'handover-confirm'"):
+        runner.cell.make_cells("long-reach", tmp_path, ["rpmb/sac"], [0, 6, 8])
+    cells = runner.cell.make_cells("handover-confirm", tmp_path, None, None)
+    assert {c.seed for c in cells} == {6, 7, 8} and len(cells) == 3 * 10
+    chosen = [c for c in cells if c.row.name.endswith("tgamma09-envbc")]
+    assert {c.budget.steps for c in chosen} == {100_000, 300_000}  # reading B at 100,000, BipedalWalker-v3 at 300,000
+    assert all(c.budget.checkpoint_every for c in cells)  # every cell goes on across sittings
+
+
 def test_progress_counts_a_resumed_cells_speed_from_the_step_it_resumed_at(tmp_path):
     runner = _runner()
     (cell,) = runner.cell.make_cells("long", tmp_path, ["rpm/cair-push"], [0])

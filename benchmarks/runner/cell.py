@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .profiles import KNOWN_ROWS, PROFILES, Budget, Row
+from .profiles import KNOWN_ROWS, PROFILES, RESERVED_SEEDS, Budget, Row
 
 
 @dataclass
@@ -127,6 +127,12 @@ def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[
     unknown = [name for name in selected if name not in KNOWN_ROWS]
     if unknown:
         raise SystemExit(f"unknown rows {unknown}; known: {sorted(KNOWN_ROWS)}")
+    reserved = sorted(s for s in (seeds or []) if RESERVED_SEEDS.get(s, profile) != profile)
+    if reserved:
+        raise SystemExit(
+            f"seeds {reserved} are reserved for the profile {RESERVED_SEEDS[reserved[0]]!r} (a confirmation on seeds "
+            "that chose nothing): run them there only, and pick other seeds here."
+        )
     cells = []
     for seed in seeds if seeds is not None else spec["seeds"]:
         for name in selected:

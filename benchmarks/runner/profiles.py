@@ -315,15 +315,37 @@ PROFILES: dict[str, dict] = {
         "params": [],
         "folder": "long",
     },
+    # The hand-over's confirmation (issue 24) on seeds 6-8, which chose nothing: the setting chosen on the tuning seeds
+    # by the rule in RESULTS.md section 17 (teach_gamma 0.9 with env_bc_coef 0.4) against the paper's blend (the
+    # shipped entry), SAC, TD3 and both HER rows on reading B at the long budget, and against the paper's blend, SAC and
+    # TD3 on BipedalWalker-v3 to 300,000 steps (past where the paper says CAIR is overtaken). Every cell takes a
+    # checkpoint every 10,000 steps and goes on across sittings. About 46 CPU-hours here (scaled from the long cells).
+    "handover-confirm": {
+        "seeds": [6, 7, 8],
+        "rows": [
+            "rpmb/cair-push-tgamma09-envbc",
+            "rpmb/cair-push",
+            *[f"rpmb/{name}" for name in ("sac", "td3", "sac-her", "sac-her-6envs")],
+            "bw/cair-seeable-tgamma09-envbc",
+            "bw/cair-seeable",
+            "bw/sac",
+            "bw/td3",
+        ],
+        "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000), "bw": Budget(300_000, 5_000, 5, 10_000)},
+        "params": [],
+    },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
-        "seeds": list(range(10)),
+        "seeds": [0, 1, 2, 3, 4, 5, 9, 10, 11, 12],  # ten, without the confirmation's reserved 6-8
         "rows": [f"{r.task}/{r.name}" for r in ROWS],
         "budgets": {"rpm": Budget(200_000, 5_000, 20, 20_000), "bw": Budget(500_000, 10_000, 10, 20_000)},
         "params": [],
     },
 }
 
+
+#: seeds kept for one profile's confirmation (they choose nothing): run.py refuses them in any other profile
+RESERVED_SEEDS = {6: "handover-confirm", 7: "handover-confirm", 8: "handover-confirm"}
 
 #: every row any profile may name, by "task/name"
 KNOWN_ROWS = {
