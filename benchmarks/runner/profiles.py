@@ -318,8 +318,10 @@ PROFILES: dict[str, dict] = {
     # The hand-over's confirmation (issue 24) on seeds 6-8, which chose nothing: the setting chosen on the tuning seeds
     # by the rule in RESULTS.md section 17 (teach_gamma 0.9 with env_bc_coef 0.4) against the paper's blend (the
     # shipped entry), SAC, TD3 and both HER rows on reading B at the long budget, and against the paper's blend, SAC and
-    # TD3 on BipedalWalker-v3 to 300,000 steps (past where the paper says CAIR is overtaken). Every cell takes a
-    # checkpoint every 10,000 steps and goes on across sittings. About 46 CPU-hours here (scaled from the long cells).
+    # TD3 on BipedalWalker-v3 to 300,000 steps (past where the paper says CAIR is overtaken); the BipedalWalker-v3 rows
+    # only once handover-bw's seeds 0-2 show the setting not below the paper's blend there (the same rule). Every
+    # cell takes a checkpoint every 10,000 steps and goes on across sittings. About 46 CPU-hours here (scaled from
+    # the long cells).
     "handover-confirm": {
         "seeds": [6, 7, 8],
         "rows": [
