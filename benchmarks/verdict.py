@@ -1,0 +1,277 @@
+"""
+The hand-over's bars, judged from a results folder written by ``benchmarks/run.py``: the numbers the issue "CAIR
+hands control to Env" asks for, computed the same way on the tuning seeds and on the confirmation's, so that no bar
+is read off by hand.
+
+    python benchmarks/verdict.py benchmarks/results/handover-confirm             # seeds 6-8, writes verdict.md there
+    python benchmarks/verdict.py benchmarks/results/long --seeds 0 1 2 --out /tmp/tuning.md  # the tuning seeds
+
+Robot Push Multi (each reading present):
+
+1. the chosen CAIR reaches 50% success in at least one evaluation within the budget, on each seed;
+2. its mean success (over all evaluations; the mean over seeds) is at least twice the best baseline's.
+
+BipedalWalker-v3:
+
+3. the chosen CAIR's return (mean over seeds) is above SAC's and TD3's at every evaluation from 20,000 steps on;
+4. at the last evaluation it is not below SAC on any seed.
+
+The paper's blend (the shipped entry) is judged on the same bars beside it, and on BipedalWalker-v3 the evaluations
+where SAC is above it are listed: the crossover the paper describes, shown or shown absent.
+
+Per wall-clock, the same bars with each run read at its last evaluation by a time: on Robot Push Multi by the time
+SAC's first seed finished its budget (or ``--minutes``), on BipedalWalker-v3 every minute from when the chosen CAIR
+had 20,000 steps on every seed to that time, and at that time for bar 4. CAIR's cells run slower per step than
+the baselines' (two learners), so these bars are the harder ones; the machine's load during each cell is shown.
+
+A bar is judged on the seeds that the chosen row and every baseline of the task have finished; cells finished
+beyond those are listed, and a bar with a missing row is "not judged", never met.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from runs import RPM_TASKS, TASK_NAMES, Run, aligned, group, held_values, load_runs
+
+SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
+
+#: the rows of the confirmation profile (``run.py handover-confirm``): the setting chosen on the tuning seeds and the
+#: paper's blend, per task; every other row of a task whose name does not start with "cair" is a baseline
+CHOSEN = {"rpmb": "cair-push-tgamma09-envbc", "rpm": "cair-push-tgamma09-envbc", "bw": "cair-seeable-tgamma09-envbc"}
+PAPER = {"rpmb": "cair-push", "rpm": "cair-push", "bw": "cair-seeable"}
+BW_BASELINES = ("sac", "td3")  # bars 3 and 4 name them
+SUCCESS_LEVEL = 0.5
+BW_FROM = 20_000
+
+
+def _pick(arguments: list[str] | None, defaults: dict[str, str]) -> dict[str, str]:
+    picked = dict(defaults)
+    for item in arguments or []:
+        task, sep, name = item.partition("/")
+        if not sep or task not in TASK_NAMES:
+            raise SystemExit(
+                f"{item!r}: name a row as task/name, with task one of {sorted(TASK_NAMES)} (e.g. bw/cair-seeable)"
+            )
+        picked[task] = name
+    return picked
+
+
+def _mark(met: bool | None) -> str:
+    return "**met**" if met else "not judged" if met is None else "**missed**"
+
+
+def first_at(run: Run, level: float = SUCCESS_LEVEL) -> int | None:
+    """The index of the run's first evaluation at ``level`` or above, None if it never gets there."""
+    hit = np.nonzero(run.values >= level)[0]
+    return int(hit[0]) if len(hit) else None
+
+
+def mean_by(run: Run, seconds: float) -> float:
+    """The mean of the run's evaluations made by ``seconds`` of training wall-clock (NaN before its first)."""
+    done = run.wall <= seconds
+    return float(run.values[done].mean()) if done.any() else float("nan")
+
+
+def held(run: Run, seconds: float) -> float:
+    return float(held_values(run, len(run.steps), np.array([seconds]))[0])
+
+
+def _load(runs: list[Run]) -> str:
+    loads = [r.load for r in runs if r.load is not None]
+    return f"{np.mean(loads):.1f}" if loads else "not recorded"
+
+
+def select(rows: dict[str, list[Run]], names: list[str], seeds: list[int] | None) -> tuple[list[int], list[str]]:
+    """The seeds every one of ``names`` has finished (within ``seeds``), and the finished cells left out of them."""
+    have = [{r.seed for r in rows.get(name, [])} for name in names]
+    common = set.intersection(*have) if have else set()
+    if seeds is not None:
+        common &= set(seeds)
+    extra = sorted(f"{name}/seed_{r.seed}" for name in names for r in rows.get(name, []) if r.seed not in common
+                   and (seeds is None or r.seed in seeds))  # fmt: skip
+    return sorted(common), extra
+
+
+def reference_seconds(rows: dict[str, list[Run]], seeds: list[int]) -> float | None:
+    """When SAC's first seed had made its last evaluation: the time the runs are compared at, per wall-clock."""
+    sac = [r for r in rows.get("sac", []) if r.seed in seeds]
+    return float(min(np.nanmax(r.wall) for r in sac)) if sac else None
+
+
+def rpm_lines(task: str, rows: dict[str, list[Run]], chosen: str, paper: str, seeds: list[int] | None,
+              minutes: float | None) -> list[str]:  # fmt: skip
+    baselines = sorted(name for name in rows if not name.startswith("cair"))
+    lines = [f"## {TASK_NAMES[task]}", ""]
+    if chosen not in rows or not baselines:
+        missing = [n for n in [chosen] if n not in rows] + ([] if baselines else ["every baseline"])
+        return [*lines, f"Bars 1 and 2: not judged (no finished cell of {', '.join(missing)}).", ""]
+    cair = [name for name in (chosen, paper) if name in rows]
+    common, extra = select(rows, [*cair, *baselines], seeds)
+    lines += [f"Seeds judged: {common} (finished by {', '.join([*cair, *baselines])})."]
+    if extra:
+        lines += [f"Finished, left out until every row has them: {', '.join(extra)}."]
+    if not common:
+        return [*lines, "", "Bars 1 and 2: not judged (no seed finished by every row).", ""]
+    runs = {name: sorted((r for r in rows[name] if r.seed in common), key=lambda r: r.seed) for name in [*cair, *baselines]}
+    t_ref = minutes * 60 if minutes is not None else reference_seconds(rows, common)
+    by = f"by {t_ref / 60:.1f} min" if t_ref is not None else "by SAC's time (no SAC row)"
+    lines += [
+        "",
+        f"| row | seed | first evaluation at {SUCCESS_LEVEL:.0%} (steps; minutes) | best evaluation | mean success "
+        f"| mean success {by} | wall-clock (min) | load average |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, rs in runs.items():
+        for run in rs:
+            i = first_at(run)
+            when = f"{int(run.steps[i]):,}; {run.wall[i] / 60:.1f}" if i is not None else "never"
+            wc = f"{mean_by(run, t_ref):.2f}" if t_ref is not None else "-"
+            load = f"{run.load:.1f}" if run.load is not None else "-"
+            lines.append(f"| {name} | {run.seed} | {when} | {run.values.max():.2f} | {run.values.mean():.2f} | {wc} | "
+                         f"{run.wall_total / 60:.1f} | {load} |")  # fmt: skip
+    if SCRIPTED.exists():
+        scripted = json.loads(SCRIPTED.read_text())["rows"][RPM_TASKS[task]]
+        lines += ["", f"A random policy's success on this reading: {scripted['random']['success']:.2f} "
+                  "(`benchmarks/results/scripted_policies.json`): the floor every row is read against."]  # fmt: skip
+    lines += [""]
+    means = {name: float(np.mean([r.values.mean() for r in rs])) for name, rs in runs.items()}
+    best = max(baselines, key=lambda n: means[n])
+    for name in cair:
+        reached = [r.seed for r in runs[name] if first_at(r) is not None]
+        bar1 = len(reached) == len(common)
+        ratio = means[name] / means[best] if means[best] > 0 else float("inf")
+        role = "chosen setting" if name == chosen else "paper's blend"
+        lines += [
+            f"**{name}** ({role}):",
+            f"- Bar 1, {SUCCESS_LEVEL:.0%} in an evaluation on every seed: {_mark(bar1)} "
+            f"(on {len(reached)} of {len(common)} seeds{': ' + ', '.join(map(str, reached)) if reached else ''}).",
+            f"- Bar 2, mean success at least twice the best baseline's: {_mark(ratio >= 2)} "
+            f"({means[name]:.2f} against {best}'s {means[best]:.2f}: {ratio:.2f}x).",
+        ]
+        if t_ref is not None:
+            wc_reached = [r.seed for r in runs[name] if any(r.values[r.wall <= t_ref] >= SUCCESS_LEVEL)]
+            wc_means = {n: float(np.nanmean([mean_by(r, t_ref) for r in rs])) for n, rs in runs.items()}
+            wc_best = max(baselines, key=lambda n: wc_means[n])
+            wc_ratio = wc_means[name] / wc_means[wc_best] if wc_means[wc_best] > 0 else float("inf")
+            lines += [
+                f"- Per wall-clock, {by}: bar 1 {_mark(len(wc_reached) == len(common))} (on {len(wc_reached)} of "
+                f"{len(common)} seeds); bar 2 {_mark(wc_ratio >= 2)} ({wc_means[name]:.2f} against {wc_best}'s "
+                f"{wc_means[wc_best]:.2f}: {wc_ratio:.2f}x).",
+            ]
+        lines += [""]
+    lines += [f"Mean load average during the cells, per row: "
+              f"{'; '.join(f'{n} {_load(rs)}' for n, rs in runs.items())}.", ""]  # fmt: skip
+    return lines
+
+
+def bw_lines(rows: dict[str, list[Run]], chosen: str, paper: str, seeds: list[int] | None) -> list[str]:
+    lines = [f"## {TASK_NAMES['bw']}", ""]
+    needed = [chosen, *BW_BASELINES]
+    missing = [name for name in needed if name not in rows]
+    if missing:
+        return [*lines, f"Bars 3 and 4: not judged (no finished cell of {', '.join(missing)}).", ""]
+    cair = [name for name in (chosen, paper) if name in rows]
+    common, extra = select(rows, [*cair, *BW_BASELINES], seeds)
+    lines += [f"Seeds judged: {common} (finished by {', '.join([*cair, *BW_BASELINES])})."]
+    if extra:
+        lines += [f"Finished, left out until every row has them: {', '.join(extra)}."]
+    if not common:
+        return [*lines, "", "Bars 3 and 4: not judged (no seed finished by every row).", ""]
+    runs = {name: sorted((r for r in rows[name] if r.seed in common), key=lambda r: r.seed) for name in [*cair, *BW_BASELINES]}
+    steps = aligned([r for rs in runs.values() for r in rs])[0]
+    curves = {name: aligned(rs)[1][:, : len(steps)].mean(axis=0) for name, rs in runs.items()}
+    late = steps >= BW_FROM
+    lines += ["", "| steps | " + " | ".join(runs) + " |", "|---|" + "---|" * len(runs)]
+    lines += [
+        f"| {int(s):,} | " + " | ".join(f"{curves[n][i]:.1f}" for n in runs) + " |" for i, s in enumerate(steps) if late[i]
+    ]
+    t_ref = reference_seconds(rows, common)
+    lines += [""]
+    for name in cair:
+        above = np.all([curves[name] > curves[b] for b in BW_BASELINES], axis=0)
+        below = [f"{int(s):,}" for s, ok in zip(steps[late], above[late], strict=True) if not ok]
+        last = {r.seed: r.values[len(steps) - 1] for r in runs[name]}
+        sac_last = {r.seed: r.values[len(steps) - 1] for r in runs["sac"]}
+        behind = [s for s in common if last[s] < sac_last[s]]
+        role = "chosen setting" if name == chosen else "paper's blend"
+        lines += [
+            f"**{name}** ({role}):",
+            f"- Bar 3, above SAC and TD3 at every evaluation from {BW_FROM:,} steps (seed means): {_mark(not below)}"
+            + (f" (not above at {', '.join(below)})." if below else f" ({int(late.sum())} evaluations)."),
+            f"- Bar 4, not below SAC at the last evaluation ({int(steps[-1]):,}) on any seed: {_mark(not behind)} ("
+            + ", ".join(f"seed {s}: {last[s]:.1f} against {sac_last[s]:.1f}" for s in common)
+            + ").",
+        ]
+        if t_ref is not None:
+            start = max(float(r.wall[np.nonzero(r.steps >= BW_FROM)[0][0]]) for r in runs[name])
+            grid = np.arange(start, t_ref + 1e-9, 60.0)
+            if len(grid):
+                seed_mean = {n: np.nanmean([held_values(r, len(r.steps), grid) for r in rs], axis=0) for n, rs in runs.items()}
+                wc_above = np.all([seed_mean[name] > seed_mean[b] for b in BW_BASELINES], axis=0)
+                miss = grid[~wc_above] / 60
+                held_last = {r.seed: held(r, t_ref) for r in runs[name]}
+                sac_held = {r.seed: held(r, t_ref) for r in runs["sac"]}
+                wc_behind = [s for s in common if held_last[s] < sac_held[s]]
+                lines += [
+                    f"- Per wall-clock, every minute from {start / 60:.1f} to {t_ref / 60:.1f} min: bar 3 "
+                    f"{_mark(not len(miss))}"
+                    + (f" (not above at {len(miss)} of {len(grid)} minutes, first at {miss[0]:.0f} min)" if len(miss) else "")
+                    + f"; bar 4 at {t_ref / 60:.1f} min {_mark(not wc_behind)} ("
+                    + ", ".join(f"seed {s}: {held_last[s]:.1f} against {sac_held[s]:.1f}" for s in common)
+                    + ").",
+                ]
+            else:
+                lines += [f"- Per wall-clock: not judged (SAC had finished before {name} had {BW_FROM:,} steps)."]
+        lines += [""]
+    if paper in runs:
+        over = [f"{int(s):,}" for i, s in enumerate(steps) if late[i] and curves["sac"][i] > curves[paper][i]]
+        where = ", ".join(over) if over else f"no evaluation from {BW_FROM:,} steps to {int(steps[-1]):,}"
+        lines += [f"The crossover: SAC's seed mean is above {paper}'s at {where}.", ""]
+    lines += [f"Mean load average during the cells, per row: "
+              f"{'; '.join(f'{n} {_load(rs)}' for n, rs in runs.items())}.", ""]  # fmt: skip
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("results", type=Path, help="a profile's folder, e.g. benchmarks/results/handover-confirm")
+    parser.add_argument("--chosen", nargs="+", help="the setting judged, per task as task/name (default: the confirmation's)")
+    parser.add_argument(
+        "--paper", nargs="+", help="the paper's blend beside it, per task as task/name (default: the shipped entry)"
+    )
+    parser.add_argument("--seeds", nargs="+", type=int, help="judge only these seeds (default: every seed all rows finished)")
+    parser.add_argument(
+        "--minutes", type=float, help="Robot Push Multi per wall-clock at this time (default: SAC's first seed's end)"
+    )
+    parser.add_argument("--out", type=Path, help="the verdict's file (default: verdict.md in the results folder)")
+    args = parser.parse_args(argv)
+    if not args.results.is_dir():
+        parser.error(
+            f"{args.results} is not a folder: give a profile's results folder, e.g. benchmarks/results/handover-confirm"
+        )
+    chosen, paper = _pick(args.chosen, CHOSEN), _pick(args.paper, PAPER)
+    runs = load_runs(args.results)
+    shown = " ".join(argv if argv is not None else sys.argv[1:])
+    report = [f"# The hand-over's bars: {args.results.name}", "", f"Generated by `python benchmarks/verdict.py {shown}`.", ""]
+    for task in TASK_NAMES:
+        rows = group(runs, task)
+        if not rows:
+            continue
+        report += (rpm_lines(task, rows, chosen[task], paper[task], args.seeds, args.minutes) if task in RPM_TASKS
+                   else bw_lines(rows, chosen[task], paper[task], args.seeds))  # fmt: skip
+    if not runs:
+        report += [f"No finished cells under {args.results}: nothing judged."]
+    out = args.out or args.results / "verdict.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(report) + "\n")
+    print("\n".join(report))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

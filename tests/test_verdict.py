@@ -1,0 +1,100 @@
+"""The hand-over's bars (benchmarks/verdict.py) on made-up runs whose verdicts are known."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import verdict  # noqa: E402
+from runs import Run  # noqa: E402
+
+STEPS = np.arange(1, 21) * 5000
+
+
+def run(task, row, seed, values, seconds_per_step=0.02, load=None):
+    values = np.asarray(values, dtype=float)
+    wall = STEPS * seconds_per_step
+    return Run(task, row, seed, STEPS, values, values, wall, float(wall[-1]), ["python"], "c", "t", 100_000, load=load)
+
+
+def flat(level):
+    return [level] * len(STEPS)
+
+
+def rows_of(runs):
+    rows = {}
+    for r in runs:
+        rows.setdefault(r.row, []).append(r)
+    return rows
+
+
+def bars(lines, name):
+    """The bar lines under a row's heading."""
+    start = lines.index(next(line for line in lines if line.startswith(f"**{name}**")))
+    end = lines.index("", start)
+    return lines[start + 1 : end]
+
+
+def test_robot_push_multi_bars_are_met_only_when_every_seed_reaches_half_and_the_mean_doubles_the_best_baseline():
+    peak = [0.4] * 10 + [0.6] + [0.4] * 9  # one evaluation at 0.6 (55,000 steps), mean 0.41
+    runs = [run("rpmb", "cair-push-tgamma09-envbc", s, peak, 0.05) for s in (6, 7, 8)]
+    runs += [run("rpmb", "cair-push", s, flat(0.25), 0.05) for s in (6, 7, 8)]
+    runs += [run("rpmb", "sac", s, flat(0.15), 0.02) for s in (6, 7, 8)]
+    runs += [run("rpmb", "td3", s, flat(0.1)) for s in (6, 7)]  # seed 8 not finished
+    lines = verdict.rpm_lines("rpmb", rows_of(runs), "cair-push-tgamma09-envbc", "cair-push", None, None)
+    assert "Seeds judged: [6, 7] (finished by cair-push-tgamma09-envbc, cair-push, sac, td3)." in lines
+    assert any("cair-push-tgamma09-envbc/seed_8" in line and "left out" in line for line in lines)
+    chosen = bars(lines, "cair-push-tgamma09-envbc")
+    assert "**met** (on 2 of 2 seeds: 6, 7)" in chosen[0]
+    assert "**met** (0.41 against sac's 0.15: 2.73x)" in chosen[1]
+    # By SAC's end (100,000 steps at 0.02 s: 33.3 min), CAIR at 0.05 s a step has made 8 evaluations (40,000 steps):
+    # none at 0.6 yet, so per wall-clock bar 1 is missed, while its mean by then is still above twice SAC's.
+    assert "by 33.3 min: bar 1 **missed** (on 0 of 2 seeds); bar 2 **met** (0.40 against sac's 0.15: 2.67x)" in chosen[2]
+    paper = bars(lines, "cair-push")
+    assert "**missed** (on 0 of 2 seeds)" in paper[0] and "**missed** (0.25 against sac's 0.15: 1.67x)" in paper[1]
+
+
+def test_one_seed_that_never_reaches_half_misses_bar_one_and_a_missing_row_is_not_judged():
+    runs = [run("rpmb", "cair-push-tgamma09-envbc", 6, [0.6] + [0.5] * 19)]
+    runs += [run("rpmb", "cair-push-tgamma09-envbc", 7, flat(0.45))]
+    runs += [run("rpmb", "sac", s, flat(0.1)) for s in (6, 7)]
+    lines = verdict.rpm_lines("rpmb", rows_of(runs), "cair-push-tgamma09-envbc", "cair-push", None, 10.0)
+    chosen = bars(lines, "cair-push-tgamma09-envbc")
+    assert "**missed** (on 1 of 2 seeds: 6)" in chosen[0] and "by 10.0 min" in chosen[2]
+    assert not any(line.startswith("**cair-push**") for line in lines)  # no paper row finished: none judged
+    none = verdict.rpm_lines("rpmb", rows_of(runs[2:]), "cair-push-tgamma09-envbc", "cair-push", None, None)
+    assert "not judged (no finished cell of cair-push-tgamma09-envbc)" in none[-2]
+
+
+def test_bipedalwalker_bars_read_every_evaluation_from_20000_steps_and_each_seed_at_the_last():
+    rise = np.linspace(-100, 250, len(STEPS))
+    runs = [run("bw", "cair-seeable-tgamma09-envbc", 6, rise + 60), run("bw", "cair-seeable-tgamma09-envbc", 7, rise - 10)]
+    runs += [run("bw", "cair-seeable", s, np.minimum(rise + 80, 150)) for s in (6, 7)]  # flattens: overtaken
+    runs += [run("bw", "sac", s, rise, 0.01) for s in (6, 7)]
+    runs += [run("bw", "td3", s, rise - 50, 0.01) for s in (6, 7)]
+    lines = verdict.bw_lines(rows_of(runs), "cair-seeable-tgamma09-envbc", "cair-seeable", None)
+    chosen = bars(lines, "cair-seeable-tgamma09-envbc")
+    assert "**met** (17 evaluations)" in chosen[0]  # seed mean rise + 25 beats SAC's rise everywhere
+    assert "**missed** (seed 6: 310.0 against 250.0, seed 7: 240.0 against 250.0)" in chosen[1]
+    # Per wall-clock SAC runs twice as fast per step, so by its end CAIR is behind it.
+    assert "bar 3 **missed**" in chosen[2]
+    paper = bars(lines, "cair-seeable")
+    assert "Bar 3" in paper[0] and "**missed** (not above at" in paper[0]
+    crossover = next(line for line in lines if line.startswith("The crossover"))
+    assert "70,000" not in crossover and "85,000" in crossover and crossover.endswith("100,000.")
+    missing = verdict.bw_lines(rows_of(runs[:6]), "cair-seeable-tgamma09-envbc", "cair-seeable", None)
+    assert "not judged (no finished cell of td3)" in missing[-2]
+
+
+def test_the_script_writes_a_verdict_for_a_folder_and_refuses_what_is_not_one(tmp_path, capsys):
+    assert verdict.main([str(tmp_path)]) == 0
+    assert "nothing judged" in (tmp_path / "verdict.md").read_text()
+    with pytest.raises(SystemExit):
+        verdict.main([str(tmp_path / "verdict.md")])
+    assert "is not a folder" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="task/name"):
+        verdict.main([str(tmp_path), "--chosen", "cair-push"])
