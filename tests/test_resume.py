@@ -168,3 +168,29 @@ def test_bad_checkpoint_folders_say_what_is_wrong(tmp_path):
         AtomicCheckpointCallback(0, tmp_path)
     with pytest.raises(ValueError, match="keep_last"):
         AtomicCheckpointCallback(10, tmp_path, keep_last=0)
+
+
+@pytest.mark.parametrize("n_envs", [1, 2])
+def test_a_run_resumed_between_two_rollouts_evaluates_at_the_steps_of_one_that_went_through(tmp_path, n_envs):
+    # BipedalWalker-v3's entries collect 64 steps a rollout and checkpoints fall between rollouts (at 50,048 steps):
+    # the evaluations must stay on the multiples of eval_freq, and the last one must be made.
+    from stable_baselines3 import SAC
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_cair.common.evaluation import InfoEvalCallback
+
+    def timesteps(model, steps, folder):
+        callback = InfoEvalCallback(make_vec_env("Pendulum-v1", 1, seed=1), eval_freq=100 // n_envs,  # per call, as the zoo
+                                    n_eval_episodes=1, log_path=str(folder), eval_seed=0)  # fmt: skip
+        model.learn(steps, callback=callback, reset_num_timesteps=False)
+        return [int(t) for t in np.load(folder / "evaluations.npz")["timesteps"]]
+
+    def model():
+        return SAC("MlpPolicy", make_vec_env("Pendulum-v1", n_envs, seed=0), train_freq=16, learning_starts=10_000,
+                   policy_kwargs=dict(net_arch=[8]), seed=0)  # fmt: skip
+
+    assert timesteps(model(), 400, tmp_path / "through") == [100, 200, 300, 400]
+    resumed = model()
+    resumed.learn(150)  # whole rollouts only: it stops at 160 steps
+    assert resumed.num_timesteps == 160
+    assert timesteps(resumed, 240, tmp_path / "resumed") == [200, 300, 400]

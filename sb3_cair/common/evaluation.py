@@ -123,6 +123,13 @@ class InfoEvalCallback(EvalCallback):
         self._episodes_done = 0  # ... and how many of its episodes have ended
         self._readings_now: dict[str, float] = {}  # its readings, once its last episode has ended
 
+    def _init_callback(self) -> None:
+        super()._init_callback()
+        # Evaluate on the step count's schedule, as a run that went through does: SB3 counts calls from the start of
+        # this learn() call, so a run resumed from a checkpoint taken between two rollouts (at 50,048 steps with
+        # train_freq 64, or 10,002 with 6 envs) would evaluate at 55,048, ... and miss the last evaluation.
+        self.n_calls = self.model.num_timesteps // self.model.n_envs
+
     def _blends(self) -> bool:
         return self.model is not None and hasattr(self.model.policy, "last_trust")
 
