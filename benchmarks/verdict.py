@@ -97,6 +97,31 @@ def select(rows: dict[str, list[Run]], names: list[str], seeds: list[int] | None
     return sorted(common), extra
 
 
+def judged_runs(rows: dict[str, list[Run]], chosen: str, paper: str, baselines: list[str], seeds: list[int] | None,
+                bars: str) -> tuple[list[str], dict[str, list[Run]] | None, list[int]]:  # fmt: skip
+    """
+    The runs a task's bars are judged on: every CAIR row (the chosen one, and the paper's blend where it ran) and each
+    baseline, on the seeds all of them finished, by seed; with the lines that say which. ``None`` for the runs, with
+    lines saying why ("not judged"), when the chosen row or a baseline has no finished cell or no seed is common.
+    """
+    missing = [name for name in (chosen, *baselines) if name not in rows] + ([] if baselines else ["every baseline"])
+    if missing:
+        return [f"{bars}: not judged (no finished cell of {', '.join(missing)}).", ""], None, []
+    names = [*(name for name in (chosen, paper) if name in rows), *baselines]
+    common, extra = select(rows, names, seeds)
+    lines = [f"Seeds judged: {common} (finished by {', '.join(names)})."]
+    if extra:
+        lines += [f"Finished, left out until every row has them: {', '.join(extra)}."]
+    if not common:
+        return [*lines, "", f"{bars}: not judged (no seed finished by every row).", ""], None, []
+    return lines, {name: sorted((r for r in rows[name] if r.seed in common), key=lambda r: r.seed) for name in names}, common
+
+
+def load_line(runs: dict[str, list[Run]]) -> list[str]:
+    """The machine's mean load average during each row's cells (what the wall-clock bars ran under)."""
+    return [f"Mean load average during the cells, per row: {'; '.join(f'{n} {_load(rs)}' for n, rs in runs.items())}.", ""]
+
+
 def reference_seconds(rows: dict[str, list[Run]], seeds: list[int]) -> float | None:
     """When SAC's first seed had made its last evaluation: the time the runs are compared at, per wall-clock."""
     sac = [r for r in rows.get("sac", []) if r.seed in seeds]
@@ -106,18 +131,11 @@ def reference_seconds(rows: dict[str, list[Run]], seeds: list[int]) -> float | N
 def rpm_lines(task: str, rows: dict[str, list[Run]], chosen: str, paper: str, seeds: list[int] | None,
               minutes: float | None) -> list[str]:  # fmt: skip
     baselines = sorted(name for name in rows if not name.startswith("cair"))
-    lines = [f"## {TASK_NAMES[task]}", ""]
-    if chosen not in rows or not baselines:
-        missing = [n for n in [chosen] if n not in rows] + ([] if baselines else ["every baseline"])
-        return [*lines, f"Bars 1 and 2: not judged (no finished cell of {', '.join(missing)}).", ""]
-    cair = [name for name in (chosen, paper) if name in rows]
-    common, extra = select(rows, [*cair, *baselines], seeds)
-    lines += [f"Seeds judged: {common} (finished by {', '.join([*cair, *baselines])})."]
-    if extra:
-        lines += [f"Finished, left out until every row has them: {', '.join(extra)}."]
-    if not common:
-        return [*lines, "", "Bars 1 and 2: not judged (no seed finished by every row).", ""]
-    runs = {name: sorted((r for r in rows[name] if r.seed in common), key=lambda r: r.seed) for name in [*cair, *baselines]}
+    judged, runs, common = judged_runs(rows, chosen, paper, baselines, seeds, "Bars 1 and 2")
+    lines = [f"## {TASK_NAMES[task]}", "", *judged]
+    if runs is None:
+        return lines
+    cair = [name for name in (chosen, paper) if name in runs]
     t_ref = minutes * 60 if minutes is not None else reference_seconds(rows, common)
     by = f"by {t_ref / 60:.1f} min" if t_ref is not None else "by SAC's time (no SAC row)"
     lines += [
@@ -164,25 +182,15 @@ def rpm_lines(task: str, rows: dict[str, list[Run]], chosen: str, paper: str, se
                 f"{wc_means[wc_best]:.2f}: {wc_ratio:.2f}x).",
             ]
         lines += [""]
-    lines += [f"Mean load average during the cells, per row: "
-              f"{'; '.join(f'{n} {_load(rs)}' for n, rs in runs.items())}.", ""]  # fmt: skip
-    return lines
+    return [*lines, *load_line(runs)]
 
 
 def bw_lines(rows: dict[str, list[Run]], chosen: str, paper: str, seeds: list[int] | None) -> list[str]:
-    lines = [f"## {TASK_NAMES['bw']}", ""]
-    needed = [chosen, *BW_BASELINES]
-    missing = [name for name in needed if name not in rows]
-    if missing:
-        return [*lines, f"Bars 3 and 4: not judged (no finished cell of {', '.join(missing)}).", ""]
-    cair = [name for name in (chosen, paper) if name in rows]
-    common, extra = select(rows, [*cair, *BW_BASELINES], seeds)
-    lines += [f"Seeds judged: {common} (finished by {', '.join([*cair, *BW_BASELINES])})."]
-    if extra:
-        lines += [f"Finished, left out until every row has them: {', '.join(extra)}."]
-    if not common:
-        return [*lines, "", "Bars 3 and 4: not judged (no seed finished by every row).", ""]
-    runs = {name: sorted((r for r in rows[name] if r.seed in common), key=lambda r: r.seed) for name in [*cair, *BW_BASELINES]}
+    judged, runs, common = judged_runs(rows, chosen, paper, list(BW_BASELINES), seeds, "Bars 3 and 4")
+    lines = [f"## {TASK_NAMES['bw']}", "", *judged]
+    if runs is None:
+        return lines
+    cair = [name for name in (chosen, paper) if name in runs]
     steps = aligned([r for rs in runs.values() for r in rs])[0]
     curves = {name: aligned(rs)[1][:, : len(steps)].mean(axis=0) for name, rs in runs.items()}
     late = steps >= BW_FROM
@@ -232,9 +240,7 @@ def bw_lines(rows: dict[str, list[Run]], chosen: str, paper: str, seeds: list[in
         over = [f"{int(s):,}" for i, s in enumerate(steps) if late[i] and curves["sac"][i] > curves[paper][i]]
         where = ", ".join(over) if over else f"no evaluation from {BW_FROM:,} steps to {int(steps[-1]):,}"
         lines += [f"The crossover: SAC's seed mean is above {paper}'s at {where}.", ""]
-    lines += [f"Mean load average during the cells, per row: "
-              f"{'; '.join(f'{n} {_load(rs)}' for n, rs in runs.items())}.", ""]  # fmt: skip
-    return lines
+    return [*lines, *load_line(runs)]
 
 
 def main(argv: list[str] | None = None) -> int:
