@@ -376,7 +376,7 @@ def test_the_confirmation_seeds_run_only_in_their_own_profile(tmp_path):
     cells = runner.cell.make_cells("handover-confirm", tmp_path, None, None)
     assert {c.seed for c in cells} == {6, 7, 8} and len(cells) == 3 * 10
     chosen = [c for c in cells if c.row.name.endswith("tgamma09-envbc")]
-    assert {c.budget.steps for c in chosen} == {100_000, 300_000}  # reading B at 100,000, BipedalWalker-v3 at 300,000
+    assert {c.budget.steps for c in chosen} == {100_000, 200_000}  # reading B at 100,000, BipedalWalker-v3 at 200,000
     assert all(c.budget.checkpoint_every for c in cells)  # every cell goes on across sittings
 
 

@@ -318,10 +318,13 @@ PROFILES: dict[str, dict] = {
     # The hand-over's confirmation (issue 24) on seeds 6-8, which chose nothing: the setting chosen on the tuning seeds
     # by the rule in RESULTS.md section 17 (teach_gamma 0.9 with env_bc_coef 0.4) against the paper's blend (the
     # shipped entry), SAC, TD3 and both HER rows on reading B at the long budget, and against the paper's blend, SAC and
-    # TD3 on BipedalWalker-v3 to 300,000 steps (past where the paper says CAIR is overtaken); the BipedalWalker-v3 rows
+    # TD3 on BipedalWalker-v3 to 200,000 steps (twice the tuning budget; the paper's curves run 300 episodes, not a
+    # step count, so where it says CAIR is overtaken is not known in steps); the BipedalWalker-v3 rows
     # only once handover-bw's seeds 0-2 show the setting not below the paper's blend there (the same rule). Every
-    # cell takes a checkpoint every 10,000 steps and goes on across sittings. About 46 CPU-hours here (scaled from
-    # the long cells).
+    # cell takes a checkpoint every 10,000 steps and goes on across sittings. BipedalWalker-v3 runs to 200,000 steps,
+    # not the issue's 300,000: a 300,000-step CAIR cell takes 3-4.5 hours here, longer than a session, and a machine
+    # that does not keep its checkpoints between sessions (2026-12-18) loses such a cell every time; 200,000 steps
+    # (about 2 hours for the shipped CAIR) ends within one. About 35 CPU-hours here (scaled from the long cells).
     "handover-confirm": {
         "seeds": [6, 7, 8],
         "rows": [
@@ -333,7 +336,7 @@ PROFILES: dict[str, dict] = {
             "bw/sac",
             "bw/td3",
         ],
-        "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000), "bw": Budget(300_000, 5_000, 5, 10_000)},
+        "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000), "bw": Budget(200_000, 5_000, 5, 10_000)},
         "params": [],
     },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
