@@ -41,8 +41,9 @@ from runs import RPM_TASKS, TASK_NAMES, Run, aligned, group, held_values, load_r
 SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
 
 #: the rows of the confirmation profile (``run.py handover-confirm``): the setting chosen on the tuning seeds and the
-#: paper's blend, per task; every other row of a task whose name does not start with "cair" is a baseline
-CHOSEN = {"rpmb": "cair-push-tgamma09-envbc", "rpm": "cair-push-tgamma09-envbc", "bw": "cair-seeable-tgamma09-envbc"}
+#: paper's blend, per task (RESULTS.md section 17: on BipedalWalker-v3 ``env_bc_coef`` alone, since ``teach_gamma``
+#: 0.9 loses the walk there); every other row of a task whose name does not start with "cair" is a baseline
+CHOSEN = {"rpmb": "cair-push-tgamma09-envbc", "rpm": "cair-push-tgamma09-envbc", "bw": "cair-seeable-envbc"}
 PAPER = {"rpmb": "cair-push", "rpm": "cair-push", "bw": "cair-seeable"}
 BW_BASELINES = ("sac", "td3")  # bars 3 and 4 name them
 SUCCESS_LEVEL = 0.5

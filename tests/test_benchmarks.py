@@ -375,8 +375,8 @@ def test_the_confirmation_seeds_run_only_in_their_own_profile(tmp_path):
         runner.cell.make_cells("long-reach", tmp_path, ["rpmb/sac"], [0, 6, 8])
     cells = runner.cell.make_cells("handover-confirm", tmp_path, None, None)
     assert {c.seed for c in cells} == {6, 7, 8} and len(cells) == 3 * 10
-    chosen = [c for c in cells if c.row.name.endswith("tgamma09-envbc")]
-    assert {c.budget.steps for c in chosen} == {100_000, 200_000}  # reading B at 100,000, BipedalWalker-v3 at 200,000
+    chosen = {c.row.task: c for c in cells if c.row.name in ("cair-push-tgamma09-envbc", "cair-seeable-envbc")}
+    assert {task: c.budget.steps for task, c in chosen.items()} == {"rpmb": 100_000, "bw": 200_000}  # per task
     assert all(c.budget.checkpoint_every for c in cells)  # every cell goes on across sittings
 
 

@@ -315,23 +315,24 @@ PROFILES: dict[str, dict] = {
         "params": [],
         "folder": "long",
     },
-    # The hand-over's confirmation (issue 24) on seeds 6-8, which chose nothing: the setting chosen on the tuning seeds
-    # by the rule in RESULTS.md section 17 (teach_gamma 0.9 with env_bc_coef 0.4) against the paper's blend (the
-    # shipped entry), SAC, TD3 and both HER rows on reading B at the long budget, and against the paper's blend, SAC and
-    # TD3 on BipedalWalker-v3 to 200,000 steps (twice the tuning budget; the paper's curves run 300 episodes, not a
-    # step count, so where it says CAIR is overtaken is not known in steps); the BipedalWalker-v3 rows
-    # only once handover-bw's seeds 0-2 show the setting not below the paper's blend there (the same rule). Every
-    # cell takes a checkpoint every 10,000 steps and goes on across sittings. BipedalWalker-v3 runs to 200,000 steps,
-    # not the issue's 300,000: a 300,000-step CAIR cell takes 3-4.5 hours here, longer than a session, and a machine
-    # that does not keep its checkpoints between sessions (2026-12-18) loses such a cell every time; 200,000 steps
-    # (about 2 hours for the shipped CAIR) ends within one. About 35 CPU-hours here (scaled from the long cells).
+    # The hand-over's confirmation (issue 24) on seeds 6-8, which chose nothing: the settings chosen on the tuning seeds
+    # by the rules in RESULTS.md section 17, per task, against the paper's blend (the shipped entry) and the baselines.
+    # Reading B at the long budget: teach_gamma 0.9 with env_bc_coef 0.4, against SAC, TD3 and both HER rows.
+    # BipedalWalker-v3 to 200,000 steps (twice the tuning budget; the paper's curves run 300 episodes, not a step
+    # count, so where it says CAIR is overtaken is not known in steps): env_bc_coef 0.4 alone, which handover-bw's
+    # seeds 0-2 showed not below the paper's blend at the last evaluation (teach_gamma 0.9 loses the walk), against
+    # SAC and TD3. Every cell takes a checkpoint every 10,000 steps and goes on across sittings while the machine keeps
+    # them. 200,000 steps, not the issue's 300,000: a 300,000-step CAIR cell takes 3-4.5 hours here, longer than a
+    # sitting, and a machine that does not keep its checkpoints between sittings (2026-12-18) loses such a cell every
+    # time; at 200,000 the shipped CAIR (about 2 hours) ends within one, env_bc_coef's cells (about 3 hours beside one
+    # other job) only on a machine that keeps them. About 38 CPU-hours here (scaled from the long cells).
     "handover-confirm": {
         "seeds": [6, 7, 8],
         "rows": [
             "rpmb/cair-push-tgamma09-envbc",
             "rpmb/cair-push",
             *[f"rpmb/{name}" for name in ("sac", "td3", "sac-her", "sac-her-6envs")],
-            "bw/cair-seeable-tgamma09-envbc",
+            "bw/cair-seeable-envbc",
             "bw/cair-seeable",
             "bw/sac",
             "bw/td3",
