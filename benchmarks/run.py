@@ -27,7 +27,8 @@ rerun when it is started again. Ray runs workers at niceness 15: a cell records 
 
 In a sitting of limited length (a session, a cluster allocation), ``--time-limit 2h30m`` starts only the cells
 that should finish in time, by the seconds per step of the same row's finished cells (the slowest one, in this
-profile's folder if it has any, else in another profile's); a cell with no finished cell to go by is started.
+profile's folder if it has any, else in another profile's with the same step budget, else in any other); a cell
+with no finished cell to go by is started.
 Cells already running are never stopped; those not started are listed and left for the next sitting.
 
 Then: ``python benchmarks/summarize.py <results>/<profile>``.

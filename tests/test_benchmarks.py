@@ -311,6 +311,11 @@ def test_estimates_come_from_the_slowest_finished_cell_of_the_row_in_this_profil
     assert all(runner.cell.estimate_seconds(c, tmp_path) is None for c in long_cells)  # nothing finished yet
     _finished(quick_cells[1], 600.0)  # rpm/td3, quick (20,000 steps): 0.03 s a step
     assert runner.cell.estimate_seconds(by_label["rpm/td3/seed_1"], tmp_path) == pytest.approx(0.03 * 100_000)
+    elsewhere = tmp_path / "confirm" / "rpm" / "td3" / "seed_6"  # another profile's folder, the same 100,000 steps
+    elsewhere.mkdir(parents=True)
+    (elsewhere / "cell.json").write_text(json.dumps({"status": "done", "wall_seconds": 1500.0, "budget": {"steps": 100_000}}))
+    # the same budget elsewhere wins over a shorter budget's cells, slower a step as they are
+    assert runner.cell.estimate_seconds(by_label["rpm/td3/seed_1"], tmp_path) == pytest.approx(1500.0)
     _finished(by_label["rpm/td3/seed_0"], 2000.0)  # the same profile's cells win over another profile's
     _finished(by_label["rpm/sac/seed_0"], 2400.0)
     _finished(by_label["rpm/sac/seed_2"], 3000.0)

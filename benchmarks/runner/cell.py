@@ -145,19 +145,22 @@ def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[
 def estimate_seconds(cell: Cell, results: Path) -> float | None:
     """
     How long ``cell`` should take: the steps it has left (its budget, less the checkpoint it resumes from) times the
-    seconds per env step of the slowest finished cell of the same row (task and name) in this profile's folder, or,
-    if it has none, in any other profile's folder under ``results``; None when no such cell has finished.
+    seconds per env step of the slowest finished cell of the same row (task and name) in this profile's folder; if it
+    has none, in another profile's folder with the same step budget (a short budget's evaluations and start-up weigh
+    more per step); else in any other; None when no such cell has finished.
     """
     profile_folder = cell.folder.parents[2]
-    rates: dict[bool, list[float]] = {True: [], False: []}  # same profile folder?
+    rates: dict[int, list[float]] = {0: [], 1: [], 2: []}  # this profile's folder, same budget elsewhere, any other
     for marker in results.glob(f"*/{cell.row.task}/{cell.row.name}/seed_*/cell.json"):
         try:
             record = json.loads(marker.read_text())
             if record.get("status") == "done":
-                rates[marker.parents[3] == profile_folder].append(record["wall_seconds"] / record["budget"]["steps"])
+                steps = record["budget"]["steps"]
+                rank = 0 if marker.parents[3] == profile_folder else 1 if steps == cell.budget.steps else 2
+                rates[rank].append(record["wall_seconds"] / steps)
         except (ValueError, KeyError, TypeError, ZeroDivisionError):
             continue  # a marker from before cells recorded their budget, or not one of ours
-    chosen = rates[True] or rates[False]
+    chosen = rates[0] or rates[1] or rates[2]
     point = cell.resume_point()
     return max(chosen) * (cell.budget.steps - (point[1] if point else 0)) if chosen else None
 
