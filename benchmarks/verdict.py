@@ -36,14 +36,15 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from runner.profiles import CONFIRM_CHOSEN
 from runs import RPM_TASKS, TASK_NAMES, Run, aligned, group, held_values, load_runs
 
 SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
 
-#: the rows of the confirmation profile (``run.py handover-confirm``): the setting chosen on the tuning seeds and the
-#: paper's blend, per task (RESULTS.md section 17: on BipedalWalker-v3 ``env_bc_coef`` alone, since ``teach_gamma``
-#: 0.9 loses the walk there); every other row of a task whose name does not start with "cair" is a baseline
-CHOSEN = {"rpmb": "cair-push-tgamma09-envbc", "rpm": "cair-push-tgamma09-envbc", "bw": "cair-seeable-envbc"}
+#: the rows of the confirmation profile (``run.py handover-confirm``): the setting chosen on the tuning seeds (the
+#: profile's own, reading B's also for reading A) and the paper's blend, per task; every other row of a task whose
+#: name does not start with "cair" is a baseline
+CHOSEN = {**CONFIRM_CHOSEN, "rpm": CONFIRM_CHOSEN["rpmb"]}
 PAPER = {"rpmb": "cair-push", "rpm": "cair-push", "bw": "cair-seeable"}
 BW_BASELINES = ("sac", "td3")  # bars 3 and 4 name them
 SUCCESS_LEVEL = 0.5

@@ -190,6 +190,10 @@ class Budget:
             raise ValueError(f"checkpoint_every ({self.checkpoint_every}) must be a multiple of eval_freq ({self.eval_freq})")
 
 
+#: the hand-over setting each task's confirmation runs (``handover-confirm``), chosen on the tuning seeds by the rules
+#: in RESULTS.md section 17; ``benchmarks/verdict.py`` judges the same rows
+CONFIRM_CHOSEN = {"rpmb": "cair-push-tgamma09-envbc", "bw": "cair-seeable-envbc"}
+
 PROFILES: dict[str, dict] = {
     # Seconds: two rows, one seed, a few hundred steps (no learning to speak of; it checks the pipeline).
     "smoke": {
@@ -329,10 +333,10 @@ PROFILES: dict[str, dict] = {
     "handover-confirm": {
         "seeds": [6, 7, 8],
         "rows": [
-            "rpmb/cair-push-tgamma09-envbc",
+            f"rpmb/{CONFIRM_CHOSEN['rpmb']}",
             "rpmb/cair-push",
             *[f"rpmb/{name}" for name in ("sac", "td3", "sac-her", "sac-her-6envs")],
-            "bw/cair-seeable-envbc",
+            f"bw/{CONFIRM_CHOSEN['bw']}",
             "bw/cair-seeable",
             "bw/sac",
             "bw/td3",
