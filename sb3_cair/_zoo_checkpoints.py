@@ -29,7 +29,13 @@ from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
-from sb3_cair.common.checkpoints import AtomicCheckpointCallback, checkpoint_paths, latest_checkpoint, restart_seed
+from sb3_cair.common.checkpoints import (
+    AtomicCheckpointCallback,
+    checkpoint_paths,
+    fresh_physics,
+    latest_checkpoint,
+    restart_seed,
+)
 from sb3_cair.common.evaluation import InfoEvalCallback
 
 PREFIX = "rl_model"  # the zoo's name for its checkpoints
@@ -117,6 +123,7 @@ class CheckpointingExperimentManager(ExperimentManager):
         self.n_timesteps = max(self.n_timesteps - model.num_timesteps, 0)
         if self.resume_from["restarts"]:  # go on as the run that wrote the checkpoint did (see restart)
             model.set_random_seed(restart_seed(model.seed, model.num_timesteps))
+            fresh_physics(model.env)
         earlier = Path(self.trained_agent).parent / "evaluations.npz"
         for callback in self.callbacks:
             if isinstance(callback, InfoEvalCallback) and earlier.exists():

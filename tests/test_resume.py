@@ -194,3 +194,87 @@ def test_a_run_resumed_between_two_rollouts_evaluates_at_the_steps_of_one_that_w
     resumed.learn(150)  # whole rollouts only: it stops at 160 steps
     assert resumed.num_timesteps == 160
     assert timesteps(resumed, 240, tmp_path / "resumed") == [200, 300, 400]
+
+
+def _walk(env, seed: int, actions: np.ndarray) -> np.ndarray:
+    """The observations of one seeded episode of BipedalWalker-v3 played with ``actions``."""
+    obs, _ = env.reset(seed=seed)
+    seen = [obs]
+    for action in actions:
+        obs, _, terminated, truncated, _ = env.step(action)
+        seen.append(obs)
+        if terminated or truncated:
+            break
+    return np.array(seen)
+
+
+def test_fresh_physics_gives_a_used_bipedal_walker_the_episodes_of_a_new_one():
+    # BipedalWalker keeps one Box2D world for its whole life: after some play, the same seed and actions can give
+    # another episode than a new environment's. fresh_physics makes it play the new one's, as restart points and
+    # seeded evaluations need.
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from sb3_cair.common.checkpoints import fresh_physics
+
+    used = gym.make("BipedalWalker-v3")
+    used.reset(seed=1)
+    used.action_space.seed(1)
+    for _ in range(300):
+        _, _, terminated, truncated, _ = used.step(used.action_space.sample())
+        if terminated or truncated:
+            used.reset()
+    vec_env = DummyVecEnv([lambda: used])
+    rng = np.random.default_rng(0)
+    drifted, renewed = [], []
+    for seed in range(10):
+        actions = rng.uniform(-0.5, 0.5, (200, 4)).astype(np.float32)
+        new = _walk(gym.make("BipedalWalker-v3"), seed, actions)
+        drifted.append(not np.array_equal(_walk(used, seed, actions), new))
+        assert fresh_physics(vec_env) == 1
+        renewed.append(not np.array_equal(_walk(used, seed, actions), new))
+    assert not any(renewed), renewed
+    # What fresh_physics is for: without it some episodes drift (if none does, Gymnasium's BipedalWalker has
+    # stopped keeping its world's history, and fresh_physics is no longer needed).
+    assert any(drifted), "no episode drifted without fresh_physics"
+    assert fresh_physics(DummyVecEnv([lambda: gym.make("Pendulum-v1")])) == 0  # other envs are left as they are
+
+
+@pytest.mark.expensive
+def test_a_run_resumed_on_bipedal_walker_makes_the_steps_and_evaluations_of_one_that_ran_through(tmp_path):
+    # sb3_cair.train --exact-resume on Box2D: before fresh_physics the resumed run drifted 88 steps after the
+    # checkpoint (same seed, same actions, another next observation).
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    common = ["-m", "sb3_cair.train", "--algo", "td3", "--env", "BipedalWalker-v3", "-n", "1600", "--eval-freq", "500",
+              "--eval-episodes", "1", "--n-eval-envs", "1", "--seed", "4", "--num-threads", "1", "--verbose", "0",
+              "--save-freq", "500", "--save-replay-buffer", "--exact-resume", "--keep-checkpoints", "10"]  # fmt: skip
+    params = ["-params", "learning_starts:200", "policy_kwargs:dict(net_arch=[32, 32])"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    subprocess.run([sys.executable, *common, "-f", "through", *params], cwd=tmp_path, env=env, check=True,
+                   stdout=subprocess.DEVNULL)  # fmt: skip
+    through = tmp_path / "through" / "td3" / "BipedalWalker-v3_1"
+    subprocess.run([sys.executable, *common, "-f", "resumed", "--trained-agent", str(through / "rl_model_1000_steps.zip"),
+                    *params], cwd=tmp_path, env=env, check=True, stdout=subprocess.DEVNULL)  # fmt: skip
+    resumed = tmp_path / "resumed" / "td3" / "BipedalWalker-v3_1"
+    a, b = (load_from_pkl(folder / "replay_buffer.pkl") for folder in (through, resumed))
+    assert a.size() == b.size() == 1600
+    for key in ("observations", "actions", "rewards", "next_observations", "dones"):
+        np.testing.assert_array_equal(getattr(a, key)[:1600], getattr(b, key)[:1600], err_msg=key)
+    with np.load(through / "evaluations.npz") as x, np.load(resumed / "evaluations.npz") as y:
+        assert list(x["timesteps"]) == list(y["timesteps"]) == [500, 1000, 1500]
+        np.testing.assert_array_equal(x["results"], y["results"])
+
+
+def test_fresh_physics_warns_where_it_cannot_renew_the_worlds():
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from sb3_cair.common.checkpoints import fresh_physics
+
+    env = make_vec_env("BipedalWalker-v3", 2, vec_env_cls=SubprocVecEnv)
+    try:
+        with pytest.warns(UserWarning, match="cannot be renewed.*--vec-env dummy"):
+            assert fresh_physics(env) == 0
+    finally:
+        env.close()

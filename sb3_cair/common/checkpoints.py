@@ -25,9 +25,11 @@ the episode that was running when the run was killed is cut there, as with any l
 With ``restart=True`` a checkpoint is also a *restart point*: right after writing it, the run reseeds its random
 generators and resets its environment from ``(seed, step)`` (:func:`restart`), exactly as a run resumed from the
 checkpoint does before it goes on. A run killed and resumed then makes the same steps, updates and evaluations as
-one that ran through (on CPU; ``tests/test_benchmarks.py`` checks a benchmark cell that way). The price is an
-episode cut at each checkpoint (none where episodes end there, as Robot Push Multi's 100-step episodes do at
-multiples of 100 steps).
+one that ran through (on CPU; ``tests/test_benchmarks.py`` checks a benchmark cell that way). Environments whose
+physics keeps a history across resets (Gymnasium's BipedalWalker) get a new physics world at each restart point
+and seeded evaluation (:func:`fresh_physics`); ``tests/test_resume.py`` checks a resumed run on BipedalWalker-v3.
+The price is an episode cut at each checkpoint (none where episodes end there, as Robot Push Multi's 100-step
+episodes do at multiples of 100 steps).
 
 The files are SB3's: a zip archive holding pickles (the model) and pickles (buffers, statistics). Load only
 checkpoints you trust.
@@ -38,6 +40,7 @@ from __future__ import annotations
 import importlib
 import json
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -46,6 +49,7 @@ from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import CheckpointCallback
 from stable_baselines3.common.type_aliases import GymEnv
+from stable_baselines3.common.vec_env import VecEnv
 
 MANIFEST_SUFFIX = "_latest.json"
 
@@ -66,16 +70,73 @@ def restart_seed(seed: int | None, num_timesteps: int) -> int:
     return int((int(seed or 0) * 1_000_003 + int(num_timesteps)) % 2**31)
 
 
+def fresh_physics(vec_env: VecEnv) -> int:
+    """
+    Give each environment of ``vec_env`` whose physics keeps a history across resets a new physics world, so that
+    its next seeded reset starts the episode a newly made environment would; return how many were renewed.
+
+    Gymnasium's BipedalWalker (``BipedalWalker-v3``, ``BipedalWalkerHardcore-v3``) makes its Box2D world once, in
+    ``__init__``, and on reset only destroys and recreates the bodies in it. Box2D's broad phase keeps the history
+    of what was created and destroyed, contacts are then found and solved in another order, and an episode drifts
+    from the one a new environment plays with the same seed and actions (measured with Gymnasium 1.4: 10 of 20
+    seeded episodes of random actions, most within their first 80 steps, after 20,000 steps of play). LunarLander
+    makes a new world on every reset and needs nothing. Restart points and seeded evaluations call this before
+    they reset, so a resumed run on BipedalWalker-v3 makes the steps and evaluations of one that ran through.
+
+    Only environments in this process can be renewed (``DummyVecEnv``'s); with a ``SubprocVecEnv`` a warning says
+    that a resumed run may drift from one that ran through. The next ``reset`` rebuilds the episode.
+    """
+    base = vec_env.unwrapped
+    envs = getattr(base, "envs", None)
+    if envs is None:
+        if any(name.startswith("BipedalWalker") for name in _env_ids(base)):
+            warnings.warn(
+                f"{type(base).__name__} runs its environments in other processes, where their Box2D worlds cannot "
+                "be renewed: a run resumed on BipedalWalker may drift from one that ran through. Use a DummyVecEnv "
+                "(the zoo's --vec-env dummy) for exact resumes.",
+                stacklevel=2,
+            )
+        return 0
+    renewed = 0
+    for env in envs:
+        walker = env.unwrapped
+        if _is_bipedal_walker(walker):
+            import Box2D
+
+            walker._destroy()  # the bodies of the old world (nothing if it was never reset)
+            walker.world = Box2D.b2World()  # as BipedalWalker.__init__ makes it
+            renewed += 1
+    return renewed
+
+
+def _is_bipedal_walker(env: Any) -> bool:
+    try:
+        from gymnasium.envs.box2d.bipedal_walker import BipedalWalker
+    except ImportError:  # Box2D is not installed, so no environment here uses it
+        return False
+    return isinstance(env, BipedalWalker)
+
+
+def _env_ids(vec_env: VecEnv) -> list[str]:
+    try:
+        specs = vec_env.get_attr("spec")
+    except Exception:  # an env without a spec attribute
+        return []
+    return [spec.id for spec in specs if spec is not None]
+
+
 def restart(model: Any, seed: int) -> None:
     """
     Make ``model`` go on from here as a run loaded from a checkpoint goes on: its random generators (Python,
     NumPy, torch, its action space and env) seeded with ``seed``, the last episode of a ``HerReplayBuffer`` closed
-    (SB3's load does it), the environment reset, and gSDE's noise drawn again. A resumed run calls
-    ``model.set_random_seed(seed)`` before ``learn``, whose first steps do the rest.
+    (SB3's load does it), the environment reset on a new physics world where it keeps one (:func:`fresh_physics`),
+    and gSDE's noise drawn again. A resumed run calls ``model.set_random_seed(seed)`` and
+    ``fresh_physics(model.env)`` before ``learn``, whose first steps do the rest.
     """
     model.set_random_seed(seed)
     if isinstance(getattr(model, "replay_buffer", None), HerReplayBuffer):
         model.replay_buffer.truncate_last_trajectory()
+    fresh_physics(model.env)
     model._last_obs = model.env.reset()
     model._last_episode_starts = np.ones((model.env.num_envs,), dtype=bool)
     if model._vec_normalize_env is not None:

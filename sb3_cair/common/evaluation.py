@@ -35,7 +35,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import EvalCallback
 
-from sb3_cair.common.checkpoints import restart_seed
+from sb3_cair.common.checkpoints import fresh_physics, restart_seed
 
 #: Arrays of ``evaluations.npz`` that SB3's EvalCallback writes; further info keys may not take these names.
 SB3_EVALUATION_ARRAYS = ("timesteps", "results", "ep_lengths", "successes")
@@ -173,7 +173,8 @@ class InfoEvalCallback(EvalCallback):
             self._info_buffer = {key: [] for key in self.info_keys}
             self._trust_buffer, self._trust_running, self._visited = [], {}, []
             self._episodes_done, self._readings_now = 0, {}
-            if self.eval_seed is not None:
+            if self.eval_seed is not None:  # (on a new physics world where the env keeps one, see fresh_physics)
+                fresh_physics(self.eval_env)
                 self.eval_env.seed(restart_seed(self.eval_seed, self.num_timesteps))
         continue_training = super()._on_step()
         if evaluating:
