@@ -120,7 +120,7 @@ def _is_bipedal_walker(env: Any) -> bool:
 def _env_ids(vec_env: VecEnv) -> list[str]:
     try:
         specs = vec_env.get_attr("spec")
-    except Exception:  # an env without a spec attribute
+    except AttributeError:  # an env that is not a Gymnasium Env
         return []
     return [spec.id for spec in specs if spec is not None]
 
