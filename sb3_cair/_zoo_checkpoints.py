@@ -32,8 +32,8 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from sb3_cair.common.checkpoints import (
     AtomicCheckpointCallback,
     checkpoint_paths,
-    fresh_physics,
     latest_checkpoint,
+    reseed_for_restart,
     restart_seed,
 )
 from sb3_cair.common.evaluation import InfoEvalCallback
@@ -122,8 +122,7 @@ class CheckpointingExperimentManager(ExperimentManager):
         # Resuming: the step count goes on from the checkpoint, up to the run's -n total.
         self.n_timesteps = max(self.n_timesteps - model.num_timesteps, 0)
         if self.resume_from["restarts"]:  # go on as the run that wrote the checkpoint did (see restart)
-            model.set_random_seed(restart_seed(model.seed, model.num_timesteps))
-            fresh_physics(model.env)
+            reseed_for_restart(model, restart_seed(model.seed, model.num_timesteps))
         earlier = Path(self.trained_agent).parent / "evaluations.npz"
         for callback in self.callbacks:
             if isinstance(callback, InfoEvalCallback) and earlier.exists():

@@ -278,3 +278,28 @@ def test_fresh_physics_warns_where_it_cannot_renew_the_worlds():
             assert fresh_physics(env) == 0
     finally:
         env.close()
+
+
+def test_load_latest_checkpoint_goes_on_from_a_restart_point_on_a_new_physics_world(tmp_path):
+    # The library's resume path, as sb3_cair.train's: reseeded and, on BipedalWalker, a new Box2D world.
+    from stable_baselines3 import TD3
+    from stable_baselines3.common.env_util import make_vec_env
+
+    model = TD3("MlpPolicy", make_vec_env("BipedalWalker-v3", 1, seed=0), policy_kwargs=dict(net_arch=[8]), seed=0)
+    model.learn(60, callback=AtomicCheckpointCallback(50, tmp_path, restart=True))
+    env = make_vec_env("BipedalWalker-v3", 1, seed=0)
+    env.reset()
+    world = env.envs[0].unwrapped.world
+    resumed = load_latest_checkpoint(tmp_path, env=env)
+    assert resumed.num_timesteps == 50 and env.envs[0].unwrapped.world is not world
+
+
+def test_fresh_physics_without_box2d_leaves_every_env_alone(monkeypatch):
+    # Gymnasium raises its own DependencyNotInstalled (not an ImportError) when Box2D is missing.
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from sb3_cair.common.checkpoints import fresh_physics
+
+    monkeypatch.setitem(sys.modules, "Box2D", None)
+    monkeypatch.delitem(sys.modules, "gymnasium.envs.box2d.bipedal_walker")
+    assert fresh_physics(make_vec_env("Pendulum-v1", 1)) == 0

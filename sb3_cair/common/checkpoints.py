@@ -110,9 +110,11 @@ def fresh_physics(vec_env: VecEnv) -> int:
 
 
 def _is_bipedal_walker(env: Any) -> bool:
+    from gymnasium.error import DependencyNotInstalled
+
     try:
         from gymnasium.envs.box2d.bipedal_walker import BipedalWalker
-    except ImportError:  # Box2D is not installed, so no environment here uses it
+    except (ImportError, DependencyNotInstalled):  # Box2D is not installed, so no environment here uses it
         return False
     return isinstance(env, BipedalWalker)
 
@@ -125,18 +127,24 @@ def _env_ids(vec_env: VecEnv) -> list[str]:
     return [spec.id for spec in specs if spec is not None]
 
 
+def reseed_for_restart(model: Any, seed: int) -> None:
+    """What every run going on from a restart point does first: ``model.set_random_seed(seed)`` and a new physics
+    world where its env keeps one (:func:`fresh_physics`). The env's next reset starts the run's next episode."""
+    model.set_random_seed(seed)
+    fresh_physics(model.env)
+
+
 def restart(model: Any, seed: int) -> None:
     """
     Make ``model`` go on from here as a run loaded from a checkpoint goes on: its random generators (Python,
     NumPy, torch, its action space and env) seeded with ``seed``, the last episode of a ``HerReplayBuffer`` closed
     (SB3's load does it), the environment reset on a new physics world where it keeps one (:func:`fresh_physics`),
-    and gSDE's noise drawn again. A resumed run calls ``model.set_random_seed(seed)`` and
-    ``fresh_physics(model.env)`` before ``learn``, whose first steps do the rest.
+    and gSDE's noise drawn again. A resumed run calls :func:`reseed_for_restart` before ``learn``, whose first
+    steps do the rest.
     """
-    model.set_random_seed(seed)
+    reseed_for_restart(model, seed)
     if isinstance(getattr(model, "replay_buffer", None), HerReplayBuffer):
         model.replay_buffer.truncate_last_trajectory()
-    fresh_physics(model.env)
     model._last_obs = model.env.reset()
     model._last_episode_starts = np.ones((model.env.num_envs,), dtype=bool)
     if model._vec_normalize_env is not None:
@@ -326,5 +334,5 @@ def load_latest_checkpoint(
     if checkpoint["replay_buffer"] is not None:
         model.load_replay_buffer(checkpoint["replay_buffer"])
     if checkpoint["restart_seed"] is not None and env is not None:
-        model.set_random_seed(checkpoint["restart_seed"])  # a restart point: go on as the run that wrote it
+        reseed_for_restart(model, checkpoint["restart_seed"])  # a restart point: go on as the run that wrote it
     return model
