@@ -301,5 +301,5 @@ def test_fresh_physics_without_box2d_leaves_every_env_alone(monkeypatch):
     from sb3_cair.common.checkpoints import fresh_physics
 
     monkeypatch.setitem(sys.modules, "Box2D", None)
-    monkeypatch.delitem(sys.modules, "gymnasium.envs.box2d.bipedal_walker")
+    monkeypatch.delitem(sys.modules, "gymnasium.envs.box2d.bipedal_walker", raising=False)  # imported or not
     assert fresh_physics(make_vec_env("Pendulum-v1", 1)) == 0
