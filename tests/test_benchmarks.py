@@ -1,5 +1,6 @@
 """The benchmark pipeline end to end on the smoke profile, and the quick start (both in subprocesses)."""
 
+import argparse
 import json
 import os
 import re
@@ -303,6 +304,29 @@ def test_durations_are_read_as_people_write_them():
         assert result.returncode == 2 and "--time-limit" in result.stderr
 
 
+def test_threads_reach_the_cells_command_and_its_openmp_and_too_many_are_refused(tmp_path, monkeypatch):
+    runner = _runner()
+    out = run(["benchmarks/run.py", "smoke", "--results", str(tmp_path), "--dry-run", "--threads", "2", "--jobs", "1"])
+    assert all("--num-threads 2" in line for line in out.strip().splitlines())
+    assert "--num-threads 1" in run(["benchmarks/run.py", "smoke", "--results", str(tmp_path), "--dry-run"])
+    too_many = ["--threads", "2", "--jobs", str(os.cpu_count())]
+    for bad, message in ((["--threads", "0"], "at least 1"), (too_many, "use --jobs")):
+        result = subprocess.run([sys.executable, "benchmarks/run.py", "smoke", "--results", str(tmp_path), *bad],
+                                cwd=ROOT, capture_output=True, text=True, check=False)  # fmt: skip
+        assert result.returncode == 2 and message in result.stderr, result.stderr
+    # the training's OpenMP and MKL follow the command's --num-threads (one without it)
+    for args, expected in ((["--num-threads", "3"], "3 3"), ([], "1 1")):
+        show = "import os; print(os.environ['OMP_NUM_THREADS'], os.environ['MKL_NUM_THREADS'])"
+        process = runner.backend.launch(["-c", show, *args], tmp_path)
+        assert process.wait() == 0 and (tmp_path / "train.log").read_text().strip() == expected
+    # a local run's default --jobs is the cores over --threads
+    monkeypatch.setattr(os, "cpu_count", lambda: 4)
+    assert runner.local.LocalBackend(argparse.Namespace(jobs=None, threads=2)).jobs == 2
+    assert runner.local.LocalBackend(argparse.Namespace(jobs=None, threads=8)).jobs == 1
+    cell = runner.cell.make_cells("smoke", tmp_path, ["rpm/sac"], [0], threads=2)[0]
+    assert cell.command()[cell.command().index("--num-threads") + 1] == "2"
+
+
 def test_estimates_come_from_the_slowest_finished_cell_of_the_row_in_this_profile_first(tmp_path):
     runner = _runner()
     long_cells = runner.cell.make_cells("long", tmp_path, ["rpm/sac", "rpm/td3", "bw/sac"], [0, 1, 2])
@@ -440,6 +464,7 @@ def test_the_load_meter_reads_a_cells_cpu_seconds_and_the_machines_load():
     assert summary["load_average"]["samples"] == len(meter.loads) >= 2
     assert 0 <= summary["load_average"]["mean"] <= summary["load_average"]["max"]
     assert summary["cores"] == os.cpu_count()
+    assert isinstance(summary["cpu"], str) and summary["cpu"]  # the processor, for wall-clock comparisons
     meter.sample()  # reaped: nothing to read, the last reading stays
     assert meter.summary()["cpu_seconds"] == summary["cpu_seconds"]
 
@@ -533,6 +558,8 @@ def test_a_killed_cell_resumes_and_makes_the_evaluations_of_one_that_ran_through
                 assert th.equal(value, final[1].get_parameters()[part][name]), f"{part}.{name}"
     record = json.loads((killed.folder / "cell.json").read_text())
     assert record["status"] == "done" and [s["until"] for s in record["sittings"]] == ["killed", "done"]
+    # each sitting's processor: the killed one's from the running marker, the last one's with its load
+    assert [s["cpu"] for s in record["sittings"]] == [runner_cell.processor()] * 2 == [record["cpu"]] * 2
     assert not list(killed.folder.glob("logs/*/*/rl_model_*")) and not list(killed.folder.glob("logs/*/*/*.pkl"))
     # the report joins the sittings: one run, its wall-clock increasing through the resume
     runs = {r.row: r for r in summarize.load_runs(tmp_path / "p")}

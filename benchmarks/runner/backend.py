@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .cell import Cell
+from .cell import Cell, processor
 
 
 class Backend:
@@ -63,8 +63,10 @@ def _die_with_parent() -> None:
 
 
 def launch(args: list[str], folder: Path, kill_with_parent: bool = False) -> subprocess.Popen:
-    """Start ``python <args>`` (this interpreter) in ``folder``, one thread, output to ``folder/train.log``."""
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    """Start ``python <args>`` (this interpreter) in ``folder``, output to ``folder/train.log``, with OpenMP's and
+    MKL's threads those of the command's ``--num-threads`` (one without it)."""
+    threads = args[args.index("--num-threads") + 1] if "--num-threads" in args[:-1] else "1"
+    env = {**os.environ, "OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads}
     with open(folder / "train.log", "w") as log:  # the child keeps its own handle
         return subprocess.Popen([sys.executable, *args], stdout=log, stderr=subprocess.STDOUT, env=env, cwd=folder,
                                 preexec_fn=_die_with_parent if kill_with_parent else None)  # fmt: skip
@@ -93,7 +95,8 @@ class LoadMeter:
             pass  # not Linux, or the process already reaped: keep the last reading
 
     def summary(self) -> dict:
-        """For cell.json: the load average's mean and max over the samples, the CPU seconds, and the cores."""
+        """For cell.json: the load average's mean and max over the samples, the CPU seconds, the cores and the
+        processor."""
         loads = self.loads
         return {
             "load_average": {"mean": round(sum(loads) / len(loads), 2), "max": round(max(loads), 2), "samples": len(loads)}
@@ -101,4 +104,5 @@ class LoadMeter:
             else None,
             "cpu_seconds": round(self.cpu_seconds, 1) if self.cpu_seconds is not None else None,
             "cores": os.cpu_count(),
+            "cpu": processor(),
         }

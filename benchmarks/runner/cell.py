@@ -24,6 +24,7 @@ class Cell:
     budget: Budget
     params: list[str]
     folder: Path
+    threads: int = 1  # torch threads of its training (and OMP's); the profiles ran one per cell, two cells at a time
 
     @property
     def label(self) -> str:
@@ -35,7 +36,7 @@ class Cell:
             sys.executable, "-m", "sb3_cair.train", "--algo", self.row.algo, "--env", self.row.env_id,
             "-n", str(self.budget.steps), "--eval-freq", str(self.budget.eval_freq),
             "--eval-episodes", str(self.budget.eval_episodes), "--n-eval-envs", "1", "--seed", str(self.seed),
-            "-f", "logs", "--num-threads", "1", "--verbose", "0",  # run in the cell's folder
+            "-f", "logs", "--num-threads", str(self.threads), "--verbose", "0",  # run in the cell's folder
         ]  # fmt: skip
         if self.row.conf:
             cmd += ["-conf", self.row.conf]
@@ -87,21 +88,25 @@ class Cell:
             self.folder.mkdir(parents=True)
         else:
             earlier = json.loads((self.folder / "cell.json").read_text())
-            sittings = [*earlier.get("sittings", []), {"until": "killed", "seconds": sitting_seconds(self.folder)}]
+            killed = {"until": "killed", "seconds": sitting_seconds(self.folder), "cpu": earlier.get("cpu")}
+            sittings = [*earlier.get("sittings", []), killed]
         marker = {"status": "running", "backend": backend, "command": self.portable_command(),
                   "resumed_from_steps": point[1] if point else None, "sittings": sittings}  # fmt: skip
+        if backend == "local":  # the processor this sitting runs on (a Ray worker's is in its outcome)
+            marker["cpu"] = processor()
         (self.folder / "cell.json").write_text(json.dumps(marker, indent=1))
         return point[0] if point else None
 
     def record(self, outcome: dict) -> bool:
         """Write the cell's ``cell.json`` from what running it gave (see ``execute``); True if it is done. A resumed
         cell's ``wall_seconds`` is its training's (the sittings' up to the checkpoint they went on from, and the
-        last one's); ``sittings`` has every sitting's seconds, the work lost after a checkpoint included. The machine's
-        load and the process's CPU seconds (``LoadMeter``) are the last sitting's."""
+        last one's); ``sittings`` has every sitting's seconds, the work lost after a checkpoint included, and its
+        processor (None where it was not recorded). The machine's load, the process's CPU seconds and the processor
+        (``LoadMeter``) are the last sitting's."""
         ok = outcome["returncode"] == 0 and any(self.folder.glob("logs/*/*/evaluations.npz"))
         marker = json.loads((self.folder / "cell.json").read_text()) if (self.folder / "cell.json").exists() else {}
-        sittings = [*marker.get("sittings", []), {"until": "done" if ok else "failed",
-                                                  "seconds": outcome.get("wall_seconds")}]  # fmt: skip
+        last = {"until": "done" if ok else "failed", "seconds": outcome.get("wall_seconds"), "cpu": outcome.get("cpu")}
+        sittings = [*marker.get("sittings", []), last]
         if ok:
             clean_checkpoints(self.folder)
         resumed = len(sittings) > 1
@@ -121,7 +126,7 @@ class Cell:
         return ok
 
 
-def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[int] | None) -> list[Cell]:
+def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[int] | None, threads: int = 1) -> list[Cell]:
     spec = PROFILES[profile]
     selected = only or spec["rows"]
     unknown = [name for name in selected if name not in KNOWN_ROWS]
@@ -138,7 +143,7 @@ def make_cells(profile: str, results: Path, only: list[str] | None, seeds: list[
         for name in selected:
             row = KNOWN_ROWS[name]
             folder = results / spec.get("folder", profile) / row.task / row.name / f"seed_{seed}"
-            cells.append(Cell(row, seed, spec["budgets"][row.task], spec["params"], folder))
+            cells.append(Cell(row, seed, spec["budgets"][row.task], spec["params"], folder, threads))
     return cells
 
 
@@ -167,6 +172,21 @@ def estimate_seconds(cell: Cell, results: Path) -> float | None:
 
 # What runs a cell, on this machine or on a Ray worker. Self-contained (standard library only, no globals of this
 # file): a Ray task carries these functions to workers that have sb3-cair installed but not this script.
+def processor() -> str:
+    """The machine's processor, for cell.json: wall-clock compares cells on the same processor only (a resumed cell's
+    sittings may have run on different machines). Linux's ``/proc/cpuinfo`` model name, else ``platform``'s."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.lower().startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass  # not Linux
+    return platform.processor() or platform.machine() or "unknown"
+
+
 def steps_done(folder: Path) -> int:
     """Env steps so far, from the training Monitor files (all envs of the run, its sittings joined)."""
     steps, _ = monitor_timeline(folder)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import time
 from collections.abc import Callable
@@ -58,9 +59,17 @@ def main(argv: list[str] | None = None, description: str | None = None) -> int:
     parser = argparse.ArgumentParser(description=description or __doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("profile", choices=sorted(PROFILES))
     parser.add_argument("--results", type=Path, default=DEFAULT_RESULTS)
-    parser.add_argument("--jobs", type=int, help="cells at a time (local: default the number of cores; ray: default "
+    parser.add_argument("--jobs", type=int, help="cells at a time (local: default the cores over --threads; ray: default "
                         "as many as the cluster's free CPUs take)")  # fmt: skip
     parser.add_argument("--only", nargs="+", help="rows to run, e.g. rpm/cair-push bw/sac")
+    parser.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads per cell (default 1, as every profile has run): more for a cell run alone, e.g. so that a "
+        "long cell ends within a sitting (BipedalWalker-v3's CAIR runs 1.4 times as fast on 2 threads, RESULTS.md 18); "
+        "--jobs times --threads should not exceed the cores",
+    )
     parser.add_argument("--seeds", nargs="+", type=int)
     parser.add_argument("--progress-every", type=float, default=30.0, help="seconds between progress lines")
     parser.add_argument("--dry-run", action="store_true", help="print the cells' commands and exit")
@@ -95,6 +104,15 @@ def main(argv: list[str] | None = None, description: str | None = None) -> int:
         parser.error("--address, --gpus-per-cell and --shared-results are options of --backend ray")
     if args.jobs is not None and args.jobs < 1:
         parser.error(f"--jobs must be at least 1, got {args.jobs}")
+    if args.threads < 1:
+        parser.error(f"--threads must be at least 1, got {args.threads}")
+    cores = os.cpu_count() or 1
+    if args.backend == "local" and args.jobs is not None and args.jobs * args.threads > cores:
+        fits = max(cores // args.threads, 1)
+        parser.error(
+            f"--jobs {args.jobs} times --threads {args.threads} is more than this machine's {cores} cores, "
+            f"and the cells would slow each other down: use --jobs {fits} (the default with that --threads)"
+        )
     if args.gpus_per_cell < 0 or args.retries < 0:
         parser.error("--gpus-per-cell and --retries cannot be negative")
     deadline = None
@@ -108,7 +126,7 @@ def main(argv: list[str] | None = None, description: str | None = None) -> int:
         deadline = time.time() + limit
 
     results = args.results.resolve()
-    cells = make_cells(args.profile, results, args.only, args.seeds)
+    cells = make_cells(args.profile, results, args.only, args.seeds, args.threads)
     if args.dry_run:
         for cell in cells:
             print(("[done] " if cell.is_done() else "") + " ".join(cell.command()))

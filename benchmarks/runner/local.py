@@ -42,11 +42,11 @@ def finish(cell: Cell, process: subprocess.Popen) -> bool:
 
 
 class LocalBackend(Backend):
-    """Processes on this machine, up to ``--jobs`` at a time (default: one per core)."""
+    """Processes on this machine, up to ``--jobs`` at a time (default: as many as the cores over ``--threads``)."""
 
     def __init__(self, args: argparse.Namespace) -> None:
         super().__init__(args)
-        self.jobs = args.jobs or os.cpu_count() or 1
+        self.jobs = args.jobs or max((os.cpu_count() or 1) // getattr(args, "threads", 1), 1)
         self.processes: dict[int, tuple[Cell, subprocess.Popen]] = {}
 
     def describe(self) -> str:

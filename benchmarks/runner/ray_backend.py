@@ -127,7 +127,7 @@ class RayBackend(Backend):
             options.update(num_cpus=args.jobs or os.cpu_count() or 1, include_dashboard=False)
         ray.init(address=args.address, **options)
         self.task = ray.remote(ray_cell).options(
-            num_cpus=1, num_gpus=args.gpus_per_cell, max_retries=args.retries, retry_exceptions=False
+            num_cpus=args.threads, num_gpus=args.gpus_per_cell, max_retries=args.retries, retry_exceptions=False
         )
         self.board = ray.remote(num_cpus=0)(ProgressBoard).remote()
         self.refs: dict = {}  # object ref -> cell
