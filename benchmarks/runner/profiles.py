@@ -328,8 +328,9 @@ PROFILES: dict[str, dict] = {
     # SAC and TD3. Every cell takes a checkpoint every 10,000 steps and goes on across sittings while the machine keeps
     # them. 200,000 steps, not the 300,000: a 300,000-step CAIR cell takes 3-4.5 hours here, longer than a
     # sitting, and a machine that does not keep its checkpoints between sittings (2026-12-18) loses such a cell every
-    # time; at 200,000 the shipped CAIR (about 2 hours) ends within one, env_bc_coef's cells (about 3 hours beside one
-    # other job) only on a machine that keeps them. About 38 CPU-hours here (scaled from the long cells).
+    # time. At 200,000, measured on seed 6 beside one other job, the shipped CAIR took 181 minutes and env_bc_coef's
+    # 207, so neither ends within a 3-hour sitting that way; alone with --threads 2 (1.38 times as fast, RESULTS.md
+    # 18) about 2.2 and 2.5 hours (estimates). About 38 CPU-hours here (scaled from the long cells).
     "handover-confirm": {
         "seeds": [6, 7, 8],
         "rows": [
