@@ -43,6 +43,21 @@ class Run:
     ball: dict[str, np.ndarray] = field(default_factory=dict)
     cost_total: float | None = None  # seconds of every sitting of the cell, the work a kill lost included
     load: float | None = None  # the machine's mean 1-minute load average while the cell's last sitting ran
+    threads: int = 1  # torch threads of its training (the command's --num-threads)
+    processors: tuple[str, ...] = ()  # the processors its sittings ran on, where cell.json recorded them
+
+
+def threads_of(command: list[str]) -> int:
+    """A cell command's ``--num-threads`` (1 without it)."""
+    if "--num-threads" in command[:-1]:
+        return int(command[command.index("--num-threads") + 1])
+    return 1
+
+
+def processors_of(record: dict) -> tuple[str, ...]:
+    """The processors a cell's sittings ran on, in order, each once (its ``cell.json``: none before it kept them)."""
+    named = [s.get("cpu") for s in record.get("sittings", [])] + [record.get("cpu")]
+    return tuple(dict.fromkeys(cpu for cpu in named if cpu))
 
 
 def _wall_clock(cell: Path, steps: np.ndarray) -> np.ndarray:
@@ -73,7 +88,7 @@ def load_runs(results: Path) -> list[Run]:
                 record.get("code", "not recorded"), record.get("finished", "?"),
                 record.get("budget", {}).get("steps", int(steps[-1])), ball,
                 sum(s["seconds"] or 0.0 for s in record.get("sittings", [])) or record["wall_seconds"],
-                (record.get("load_average") or {}).get("mean"))
+                (record.get("load_average") or {}).get("mean"), threads_of(record["command"]), processors_of(record))
         )  # fmt: skip
     return runs
 

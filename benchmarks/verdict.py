@@ -120,8 +120,21 @@ def judged_runs(rows: dict[str, list[Run]], chosen: str, paper: str, baselines: 
 
 
 def load_line(runs: dict[str, list[Run]]) -> list[str]:
-    """The machine's mean load average during each row's cells (what the wall-clock bars ran under)."""
-    return [f"Mean load average during the cells, per row: {'; '.join(f'{n} {_load(rs)}' for n, rs in runs.items())}.", ""]
+    """The machine's mean load average during each row's cells (what the wall-clock bars ran under), and, where the
+    cells differ in them, their torch threads and processors: a wall-clock bar then compares unlike machines."""
+    lines = [f"Mean load average during the cells, per row: {'; '.join(f'{n} {_load(rs)}' for n, rs in runs.items())}."]
+    every = [r for rs in runs.values() for r in rs]
+    if len({r.threads for r in every}) > 1:
+        per_row = "; ".join(f"{n} {'/'.join(str(r.threads) for r in rs)}" for n, rs in runs.items())
+        lines += [f"**The cells ran on different torch threads** (per row, by seed: {per_row}): the wall-clock bars "
+                  "compare unlike runs."]  # fmt: skip
+    named = {p for r in every for p in r.processors}
+    if len(named) > 1 or (named and any(not r.processors for r in every)):
+        per_row = "; ".join(f"{n} {' / '.join(', '.join(r.processors) or 'not recorded' for r in rs)}"
+                            for n, rs in runs.items())  # fmt: skip
+        lines += [f"**The cells ran on different or unrecorded processors** (per row, by seed: {per_row}; cells "
+                  "recorded it from 2026-12-20 on): the wall-clock bars may compare unlike machines."]  # fmt: skip
+    return [*lines, ""]
 
 
 def reference_seconds(rows: dict[str, list[Run]], seeds: list[int]) -> float | None:

@@ -15,10 +15,11 @@ from runs import Run  # noqa: E402
 STEPS = np.arange(1, 21) * 5000
 
 
-def run(task, row, seed, values, seconds_per_step=0.02, load=None):
+def run(task, row, seed, values, seconds_per_step=0.02, load=None, threads=1, processors=()):
     values = np.asarray(values, dtype=float)
     wall = STEPS * seconds_per_step
-    return Run(task, row, seed, STEPS, values, values, wall, float(wall[-1]), ["python"], "c", "t", 100_000, load=load)
+    return Run(task, row, seed, STEPS, values, values, wall, float(wall[-1]), ["python"], "c", "t", 100_000, load=load,
+               threads=threads, processors=processors)  # fmt: skip
 
 
 def flat(level):
@@ -88,6 +89,23 @@ def test_bipedalwalker_bars_read_every_evaluation_from_20000_steps_and_each_seed
     assert "70,000" not in crossover and "85,000" in crossover and crossover.endswith("100,000.")
     missing = verdict.bw_lines(rows_of(runs[:6]), "cair-seeable-tgamma09-envbc", "cair-seeable", None)
     assert "not judged (no finished cell of td3)" in missing[-2]
+
+
+def test_cells_on_other_threads_or_processors_are_called_out_beside_the_wall_clock_bars():
+    from runs import processors_of, threads_of
+
+    assert threads_of(["python", "-m", "sb3_cair.train", "--num-threads", "2", "--seed", "7"]) == 2
+    assert threads_of(["python", "-m", "sb3_cair.train"]) == 1
+    record = {"cpu": "B", "sittings": [{"cpu": "A"}, {"cpu": None}, {"cpu": "B"}]}
+    assert processors_of(record) == ("A", "B") and processors_of({"status": "done"}) == ()
+    alike = {name: [run("bw", name, 6, flat(0), processors=("A",))] for name in ("sac", "td3")}
+    assert verdict.load_line(alike) == ["Mean load average during the cells, per row: sac not recorded; td3 not recorded.", ""]
+    mixed = {"sac": alike["sac"], "cair": [run("bw", "cair", 6, flat(0), threads=2, processors=("A", "B"))]}
+    lines = verdict.load_line(mixed)
+    assert "different torch threads** (per row, by seed: sac 1; cair 2)" in lines[1]
+    assert "different or unrecorded processors** (per row, by seed: sac A; cair A, B;" in lines[2]
+    unrecorded = {"sac": alike["sac"], "td3": [run("bw", "td3", 6, flat(0))]}
+    assert "td3 not recorded" in verdict.load_line(unrecorded)[1]
 
 
 def test_the_script_writes_a_verdict_for_a_folder_and_refuses_what_is_not_one(tmp_path, capsys):
