@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from runner.cell import monitor_timeline, run_folders
+from runner.cell import monitor_timeline, run_folders, threads_of
 
 METRIC = {"rpm": ("success rate", "successes"), "rpmb": ("success rate", "successes"), "bw": ("evaluation return", "results")}
 TASK_NAMES = {
@@ -45,13 +45,6 @@ class Run:
     load: float | None = None  # the machine's mean 1-minute load average while the cell's last sitting ran
     threads: int = 1  # torch threads of its training (the command's --num-threads)
     processors: tuple[str, ...] = ()  # the processors its sittings ran on, where cell.json recorded them
-
-
-def threads_of(command: list[str]) -> int:
-    """A cell command's ``--num-threads`` (1 without it)."""
-    if "--num-threads" in command[:-1]:
-        return int(command[command.index("--num-threads") + 1])
-    return 1
 
 
 def processors_of(record: dict) -> tuple[str, ...]:

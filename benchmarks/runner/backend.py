@@ -9,7 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from .cell import Cell, processor
+from .cell import Cell, processor, threads_of
 
 
 class Backend:
@@ -65,7 +65,7 @@ def _die_with_parent() -> None:
 def launch(args: list[str], folder: Path, kill_with_parent: bool = False) -> subprocess.Popen:
     """Start ``python <args>`` (this interpreter) in ``folder``, output to ``folder/train.log``, with OpenMP's and
     MKL's threads those of the command's ``--num-threads`` (one without it)."""
-    threads = args[args.index("--num-threads") + 1] if "--num-threads" in args[:-1] else "1"
+    threads = str(threads_of(args))
     env = {**os.environ, "OMP_NUM_THREADS": threads, "MKL_NUM_THREADS": threads}
     with open(folder / "train.log", "w") as log:  # the child keeps its own handle
         return subprocess.Popen([sys.executable, *args], stdout=log, stderr=subprocess.STDOUT, env=env, cwd=folder,

@@ -187,6 +187,13 @@ def processor() -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
+def threads_of(command: list[str]) -> int:
+    """A cell command's ``--num-threads`` (1 without it)."""
+    if "--num-threads" in command[:-1]:
+        return int(command[command.index("--num-threads") + 1])
+    return 1
+
+
 def steps_done(folder: Path) -> int:
     """Env steps so far, from the training Monitor files (all envs of the run, its sittings joined)."""
     steps, _ = monitor_timeline(folder)
