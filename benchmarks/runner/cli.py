@@ -11,7 +11,7 @@ from pathlib import Path
 
 from .backend import Backend
 from .cell import Cell, estimate_seconds, make_cells
-from .local import LocalBackend
+from .local import LocalBackend, default_jobs
 from .profiles import PROFILES
 from .ray_backend import RayBackend
 
@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None, description: str | None = None) -> int:
         parser.error(f"--threads must be at least 1, got {args.threads}")
     cores = os.cpu_count() or 1
     if args.backend == "local" and args.jobs is not None and args.jobs * args.threads > cores:
-        fits = max(cores // args.threads, 1)
+        fits = default_jobs(args.threads)
         parser.error(
             f"--jobs {args.jobs} times --threads {args.threads} is more than this machine's {cores} cores, "
             f"and the cells would slow each other down: use --jobs {fits} (the default with that --threads)"

@@ -41,12 +41,17 @@ def finish(cell: Cell, process: subprocess.Popen) -> bool:
     return cell.record(outcome)
 
 
+def default_jobs(threads: int) -> int:
+    """Cells at a time on this machine when ``--jobs`` is not given: as many as its cores over ``threads``."""
+    return max((os.cpu_count() or 1) // threads, 1)
+
+
 class LocalBackend(Backend):
     """Processes on this machine, up to ``--jobs`` at a time (default: as many as the cores over ``--threads``)."""
 
     def __init__(self, args: argparse.Namespace) -> None:
         super().__init__(args)
-        self.jobs = args.jobs or max((os.cpu_count() or 1) // getattr(args, "threads", 1), 1)
+        self.jobs = args.jobs or default_jobs(getattr(args, "threads", 1))
         self.processes: dict[int, tuple[Cell, subprocess.Popen]] = {}
 
     def describe(self) -> str:
