@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 from runner.cell import monitor_timeline, run_folders, threads_of
 
+from sb3_cair.common.evaluation import TRUST_KEY
+
 METRIC = {"rpm": ("success rate", "successes"), "rpmb": ("success rate", "successes"), "bw": ("evaluation return", "results")}
 TASK_NAMES = {
     "rpm": "Robot Push Multi, reading A (RobotPushMulti-v0 / RobotPushMultiGoal-v0: success judged at the episode's end)",
@@ -45,6 +47,7 @@ class Run:
     load: float | None = None  # the machine's mean 1-minute load average while the cell's last sitting ran
     threads: int = 1  # torch threads of its training (the command's --num-threads)
     processors: tuple[str, ...] = ()  # the processors its sittings ran on, where cell.json recorded them
+    trust: np.ndarray | None = None  # CAIR: the mean trust at each point (over episodes), where evaluations recorded it
 
 
 def processors_of(record: dict) -> tuple[str, ...]:
@@ -75,13 +78,15 @@ def load_runs(results: Path) -> list[Run]:
         values = data[key].mean(axis=1)
         steps = data["timesteps"]
         ball = {k: data[k].mean(axis=1) for k in BALL_KEYS if k in data}  # cells from before evaluations kept them: none
+        trust = data[TRUST_KEY].reshape(len(steps), -1).mean(axis=1) if TRUST_KEY in data else None
         runs.append(
             Run(task, record["row"]["name"], record["seed"], steps, values, data["results"].mean(axis=1),
                 _wall_clock(cell, steps), record["wall_seconds"], record["command"],
                 record.get("code", "not recorded"), record.get("finished", "?"),
                 record.get("budget", {}).get("steps", int(steps[-1])), ball,
                 sum(s["seconds"] or 0.0 for s in record.get("sittings", [])) or record["wall_seconds"],
-                (record.get("load_average") or {}).get("mean"), threads_of(record["command"]), processors_of(record))
+                (record.get("load_average") or {}).get("mean"), threads_of(record["command"]), processors_of(record),
+                trust)
         )  # fmt: skip
     return runs
 
