@@ -48,11 +48,9 @@ def table(runs: list[Run], task: str, only: list[str] | None, split: int | None 
     metric = "success, mean of all evaluations" if rpm else "return, mean from half the budget"
     ball = " | ".join(f"{name}, mean" for name in BALL_KEYS.values()) + " | best evaluation | " if rpm else ""
     parts = f"mean to {split:,} steps | mean after | trust after | " if split is not None else ""
-    lines = [
-        f"| row | seed | {metric} | at the end | {ball}{parts}at SAC's wall-clock (SAC's final) | wall-clock (min; load "
-        "average) |",
-        "|---|---|---|---|" + ("---|" * (len(BALL_KEYS) + 1) if rpm else "") + ("---|" * 3 if parts else "") + "---|---|",
-    ]
+    timing = "at SAC's wall-clock (SAC's final) | wall-clock (min; load average) |"
+    header = f"| row | seed | {metric} | at the end | {ball}{parts}{timing}"
+    lines = [header, "|" + "---|" * (header.count("|") - 1)]
     for name in sorted(rows):
         for run in sorted(rows[name], key=lambda r: r.seed):
             if only and not chosen(run, only):

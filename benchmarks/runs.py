@@ -78,7 +78,7 @@ def load_runs(results: Path) -> list[Run]:
         values = data[key].mean(axis=1)
         steps = data["timesteps"]
         ball = {k: data[k].mean(axis=1) for k in BALL_KEYS if k in data}  # cells from before evaluations kept them: none
-        trust = data[TRUST_KEY].reshape(len(steps), -1).mean(axis=1) if TRUST_KEY in data else None
+        trust = data[TRUST_KEY].mean(axis=1) if TRUST_KEY in data else None  # (evaluations, episodes), as the ball's
         runs.append(
             Run(task, record["row"]["name"], record["seed"], steps, values, data["results"].mean(axis=1),
                 _wall_clock(cell, steps), record["wall_seconds"], record["command"],
