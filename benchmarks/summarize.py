@@ -21,6 +21,7 @@ import os
 import platform
 import sys
 import warnings
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -233,8 +234,9 @@ def aggregate_lines(task: str, rows: dict[str, list[Run]], reps: int = 5000) -> 
 
 def cost_lines(runs: list[Run]) -> list[str]:
     """
-    What the profile cost: per row, each cell's wall-clock (one process on one core, evaluations included) and its
-    training speed, and the CPU-hours of every finished cell, those left out of the tables included.
+    What the profile cost: per row, each cell's wall-clock (one process, evaluations included) and its training
+    speed, and the CPU-hours of every finished cell, those left out of the tables included: a cell's wall-clock
+    times its torch threads (the cores it asked for).
     """
     lines = [
         "| row | cells | minutes per cell: mean (min-max) | env steps per second | CPU-hours |",
@@ -244,18 +246,24 @@ def cost_lines(runs: list[Run]) -> list[str]:
     for name, rs in by_row.items():
         minutes = np.array([r.wall_total for r in rs]) / 60
         speed = np.mean([r.budget / r.wall_total for r in rs])
+        core_hours = sum(r.wall_total * r.threads for r in rs) / 3600
         lines.append(
             f"| {name} | {len(rs)} | {minutes.mean():.1f} ({minutes.min():.1f}-{minutes.max():.1f}) | {speed:.0f} "
-            f"| {minutes.sum() / 60:.2f} |"
+            f"| {core_hours:.2f} |"
         )
-    total = sum(r.cost_total or r.wall_total for r in runs) / 3600
+    total = sum((r.cost_total or r.wall_total) * r.threads for r in runs) / 3600
     return [
         *lines,
         "",
-        f"In all: {len(runs)} cells, {total:.1f} CPU-hours (each cell one process with one torch thread; a resumed "
-        "cell's sittings all count, the work lost after its last checkpoint included). Cells that "
-        "shared the machine with other work ran slower than they would alone; a cell's niceness is in its cell.json.",
+        f"In all: {len(runs)} cells, {total:.1f} CPU-hours (each cell one process, its wall-clock times its torch "
+        "threads; a resumed cell's sittings all count, the work lost after its last checkpoint included). Cells that "
+        "shared the machine with other work ran slower than they would alone; a cell's niceness and load average "
+        "are in its cell.json.",
     ]
+
+
+def _counted(counts: Counter[str]) -> str:
+    return "; ".join(f"{what}: {n} cell{'s' if n > 1 else ''}" for what, n in counts.most_common())
 
 
 def code_lines(runs: list[Run]) -> list[str]:
@@ -271,7 +279,9 @@ def code_lines(runs: list[Run]) -> list[str]:
     return lines
 
 
-def environment() -> list[str]:
+def environment(runs: list[Run]) -> list[str]:
+    """The versions this report was made with, and where the cells ran: the processors and torch threads each
+    cell's ``cell.json`` records (cells from before it kept their processor say so), not this machine's."""
     import gymnasium
     import mujoco
     import rl_zoo3
@@ -280,14 +290,16 @@ def environment() -> list[str]:
 
     import sb3_cair
 
-    cpu = cpu_name()
+    processors = Counter(" then ".join(r.processors) or "not recorded (before cell.json kept it)" for r in runs)
+    threads = Counter(f"`--num-threads {r.threads}`" for r in runs)
     return [
         f"- sb3-cair {sb3_cair.__version__} (report made at commit {code_version()}), "
         f"stable-baselines3 {stable_baselines3.__version__}, rl-zoo3 {rl_zoo3.__version__}, "
         f"torch {torch.__version__}, gymnasium {gymnasium.__version__}, "
         f"mujoco {mujoco.__version__}, Python {platform.python_version()}",
-        f"- CPU: {cpu}, {os.cpu_count()} cores; each cell one process with `--num-threads 1` "
-        "(OMP_NUM_THREADS=1), cells two at a time; no GPU",
+        f"- Processors the cells ran on (each sitting's, from its cell.json): {_counted(processors)}. "
+        f"This report was made on {cpu_name()}, {os.cpu_count()} cores",
+        f"- Each cell one process, no GPU; torch threads (OMP_NUM_THREADS the same): {_counted(threads)}",
     ]
 
 
@@ -348,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
         report += ["Commands (the first seed shown; every seed the same but `--seed`):", "", "```"]
         report += sorted({_show(min(rs, key=lambda r: r.seed).command) for rs in rows.values()})
         report += ["```", ""]
-    report += ["## Cost", "", *cost_lines(runs), "", "## Environment", "", *environment(), *code_lines(runs), ""]
+    report += ["## Cost", "", *cost_lines(runs), "", "## Environment", "", *environment(runs), *code_lines(runs), ""]
     out.write_text("\n".join(report))
     print("\n".join(report))
     return 0

@@ -501,6 +501,26 @@ def test_the_bipedalwalker_table_sets_the_early_evaluations_beside_the_late_ones
     assert cair.endswith("| 100.00 | 0.00 |") and sac.endswith("| 0.00 | 200.00 |")
 
 
+def test_the_report_says_where_its_cells_ran_not_where_it_was_made():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import summarize
+
+    steps = np.array([5000, 10000])
+
+    def run(seed, processors, threads, wall=3600.0):
+        values = np.zeros(2)
+        return summarize.Run("rpm", "sac", seed, steps, values, values, steps / 50.0, wall, ["python"], "c", "t",
+                             10_000, threads=threads, processors=processors)  # fmt: skip
+
+    runs = [run(0, ("Xeon",), 1), run(1, ("Xeon", "EPYC"), 2), run(2, (), 1)]
+    where, threads = summarize.environment(runs)[1:3]
+    assert "Xeon: 1 cell; Xeon then EPYC: 1 cell; not recorded (before cell.json kept it): 1 cell" in where
+    assert "`--num-threads 1`: 2 cells; `--num-threads 2`: 1 cell" in threads
+    # A cell's CPU-hours count the cores its threads asked for: 1 + 2 + 1 hours of wall-clock at 1, 2 and 1 threads.
+    assert "| rpm/sac | 3 | 60.0 (60.0-60.0) | 3 | 4.00 |" in summarize.cost_lines(runs)
+    assert any(line.startswith("In all: 3 cells, 4.0 CPU-hours") for line in summarize.cost_lines(runs))
+
+
 @pytest.mark.expensive
 def test_a_killed_cell_resumes_and_makes_the_evaluations_of_one_that_ran_through(tmp_path):
     # The long profiles' way (checkpoints as restart points, sb3_cair.train --exact-resume), on reading B, where
