@@ -169,6 +169,25 @@ HANDOVER_ROWS = [
     Row("bw", "cair-seeable-stops", "cair", "BipedalWalker-v3", "cair_stops"),
     Row("bw", "cair-seeable-stops-engagement", "cair", "BipedalWalker-v3", "cair_stops", ("engagement_window:2000",)),
 ]
+# Env learning from the blend's data (issue 49), each mechanism alone on the shipped CAIR entry, then together: LayerNorm
+# in both critics (RLPD), Teach's proposal in Env's TD target (IBRL), Env acting alone on a quarter of the training
+# episodes (Jump-Start RL / tandem RL's "a share of its own actions"; 0.25 fixed before any run). Small networks
+# (64x64, about a third of a 256x256 step's cost) for the exploratory ablation, SAC with the same networks beside.
+SMALL = "dict(net_arch=[64, 64])"
+SMALL_LN = "dict(net_arch=[64, 64], critic_layer_norm=True)"
+ENV_LEARNING_MECHANISMS = {
+    "ln": (f"policy_kwargs:{SMALL_LN}",),
+    "ibrl": (f"policy_kwargs:{SMALL}", "teach_proposal_target:True"),
+    "jsrl": (f"policy_kwargs:{SMALL}", "env_episode_share:0.25"),
+    "all": (f"policy_kwargs:{SMALL_LN}", "teach_proposal_target:True", "env_episode_share:0.25"),
+}
+ENV_LEARNING_ROWS = [
+    Row("rpmb", "cair-push-small", "cair", "RobotPushMultiReach-v0", "cair", (f"policy_kwargs:{SMALL}",)),
+    Row("rpmb", "sac-small", "sac", "RobotPushMultiReach-v0", "sac", (f"policy_kwargs:{SMALL}",)),
+    *[Row("rpmb", f"cair-push-small-{name}", "cair", "RobotPushMultiReach-v0", "cair", params)
+      for name, params in ENV_LEARNING_MECHANISMS.items()],
+]  # fmt: skip
+
 STOPS = ("cair-push-stops", "cair-push-stops-engagement", "cair-seeable-stops", "cair-seeable-stops-engagement")
 
 # The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
@@ -345,6 +364,17 @@ PROFILES: dict[str, dict] = {
         "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000), "bw": Budget(200_000, 5_000, 5, 10_000)},
         "params": [],
     },
+    # Env learning from the blend's data (issue 49): the ablation on the tuning seeds, reading B at 50,000 steps (Env's
+    # critic leaves its range from about 35,000 steps at the long budget, RESULTS.md 17), small networks, every CAIR
+    # evaluation reading the blend, Env alone and Teach alone. Checkpoints every 10,000 steps (resumable on the same
+    # machine). About 13 min a CAIR cell, 7 a SAC cell, two 1-thread cells side by side here.
+    "env-learning": {
+        "seeds": [0, 1, 2],
+        "rows": [f"{r.task}/{r.name}" for r in ENV_LEARNING_ROWS if not r.name.endswith("-all")],
+        "budgets": {"rpmb": Budget(50_000, 2_500, 10, 10_000)},
+        "params": [],
+        "folder": "env_learning",
+    },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
         "seeds": [0, 1, 2, 3, 4, 5, 9, 10, 11, 12],  # ten, without the confirmation's reserved 6-8
@@ -356,11 +386,15 @@ PROFILES: dict[str, dict] = {
 
 
 #: seeds kept for one profile's confirmation (they choose nothing): run.py refuses them in any other profile
-RESERVED_SEEDS = {6: "handover-confirm", 7: "handover-confirm", 8: "handover-confirm"}
+RESERVED_SEEDS = {
+    6: "handover-confirm", 7: "handover-confirm", 8: "handover-confirm",
+    # issue 49's confirmation of the setting the env-learning ablation chooses (its profile is added with the choice)
+    13: "env-learning-confirm", 14: "env-learning-confirm", 15: "env-learning-confirm",
+}  # fmt: skip
 
 #: every row any profile may name, by "task/name"
 KNOWN_ROWS = {
     f"{r.task}/{r.name}": r
     for r in [*ROWS, *PAPER_ROWS, *ABLATION_ROWS, *NOISE_ROWS, *TAMER_ROWS, *READING_B_ROWS, *READING_B_TAMER_ROWS,
-              *HANDOVER_ROWS, GOALPUSH_A_ROW]
+              *HANDOVER_ROWS, *ENV_LEARNING_ROWS, GOALPUSH_A_ROW]
 }  # fmt: skip

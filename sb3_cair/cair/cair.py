@@ -27,6 +27,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.sac import SAC
 
+from sb3_cair.cair.env_learning import EnvEpisodes, TeachProposalTarget, check_env_learning_options
 from sb3_cair.cair.policies import (
     BLEND_SETTINGS,
     CAIRPolicy,
@@ -115,6 +116,15 @@ class CAIR(FeedbackCollector, SAC):
         deterministic action near the actions of its buffer (the blend's, mostly Teach's), on the scale of SAC's
         actor loss as in TD3+BC: Env learns from transitions its own actor did not choose, where its critic can
         extrapolate to its actor's actions and diverge; see :func:`~sb3_cair.cair.teach.train_towards_taken`
+    :param teach_proposal_target: ``False`` (SAC's target, the paper's, default) or ``True``: Env's TD target
+        bootstraps from the better, under Env's target critic, of Env's and Teach's actions at the next state (IBRL's
+        target; not in the paper), so that Env's critic learns the value of following Teach where Teach is better;
+        see :class:`~sb3_cair.cair.env_learning.TeachProposalTarget`
+    :param env_episode_share: the share of training episodes that Env's actor acts alone (not in the paper; 0, the
+        default, is the paper's: the blend acts always), drawn at each episode's start, so that Env's critic sees
+        what its own actions lead to; the teacher's feedback on those steps still trains Teach. See
+        :class:`~sb3_cair.cair.env_learning.EnvEpisodes`. (LayerNorm in both critics, the third remedy for Env
+        learning from the blend's data, is ``policy_kwargs=dict(critic_layer_norm=True)``.)
     :param teach_learning_rate: Teach learner's learning rate (float or schedule)
     :param teach_buffer_size: size of the Teach learner's replay buffer (feedback transitions only)
     :param teach_gamma: the Teach learner's discount factor
@@ -172,6 +182,9 @@ class CAIR(FeedbackCollector, SAC):
     _teach_n_updates: int
     _engagement: EngagementTrust | None
     _consistency: TeacherConsistency | None
+    teach_proposal_target: bool
+    env_episode_share: float
+    _env_episodes: EnvEpisodes | None
     teach_lr_schedule: Schedule
     teach_target_entropy: str | float
     teach_batch_norm_stats: list[th.Tensor]
@@ -206,6 +219,8 @@ class CAIR(FeedbackCollector, SAC):
         engagement_window: int | None = None,
         consistency_prior: float | None = None,
         env_bc_coef: float = 0.0,
+        teach_proposal_target: bool = False,
+        env_episode_share: float = 0.0,
         teach_learning_rate: float | Schedule = 1e-3,
         teach_buffer_size: int = 100_000,
         teach_gamma: float = 0.99,
@@ -239,6 +254,7 @@ class CAIR(FeedbackCollector, SAC):
             engagement_window=engagement_window,
             consistency_prior=consistency_prior, env_bc_coef=env_bc_coef,
         )  # fmt: skip
+        env_options = check_env_learning_options(teach_proposal_target, env_episode_share)
         self._init_feedback(feedback_key, feedback_horizon)  # checked before SB3 builds anything
 
         super().__init__(
@@ -272,6 +288,9 @@ class CAIR(FeedbackCollector, SAC):
             _init_setup_model=False,
         )
         init_teach_state(self, teach_options)  # Teach's options and state before its networks (setup_teach)
+        for name, value in env_options.items():
+            setattr(self, name, value)
+        self._env_episodes = None
         self._reset_rollout_stats()
         if _init_setup_model:
             self._setup_model()
@@ -281,6 +300,9 @@ class CAIR(FeedbackCollector, SAC):
     def _setup_model(self) -> None:
         super()._setup_model()
         setup_teach(self)
+        episodes = getattr(self, "_env_episodes", None)  # (a loaded model's, as saved)
+        if self.env_episode_share > 0.0 and (episodes is None or len(episodes.acting) != self.n_envs):
+            self._env_episodes = EnvEpisodes(self.env_episode_share, self.n_envs, self.seed)
 
     def _create_aliases(self) -> None:
         super()._create_aliases()
@@ -337,7 +359,12 @@ class CAIR(FeedbackCollector, SAC):
         # The trust logged is the one the blend computed for this very action (no second forward pass);
         # before learning_starts SAC samples uniformly and the policy is not asked.
         self.policy.last_trust = None
-        action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
+        if self._env_episodes is not None:  # Env's actor alone in the episodes that are Env's
+            self.policy.env_acts = self._env_episodes.mask()
+        try:
+            action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)
+        finally:
+            self.policy.env_acts = None
         delta = self.policy.last_trust
         if delta is not None and self.kappa > 0:
             self._trust_sum += float(delta.sum())
@@ -347,6 +374,8 @@ class CAIR(FeedbackCollector, SAC):
     def _store_transition(self, replay_buffer: Any, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray,
                           dones: np.ndarray, infos: list[dict[str, Any]]) -> None:  # fmt: skip
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        if self._env_episodes is not None:
+            self._env_episodes.episodes_ended(dones)
         if self._engagement is not None:  # (the mixin has validated every feedback value)
             spoke = [info.get(self.feedback_key, 0) != 0 for info in infos]
             self.policy.engagement_scale = self._engagement.update(spoke)
@@ -358,6 +387,8 @@ class CAIR(FeedbackCollector, SAC):
         self.logger.record("rollout/teach_buffer_size", self.teach_buffer.size())
         if self.engagement_window is not None:
             self.logger.record("rollout/trust_engagement", self.policy.engagement_scale)
+        if self._env_episodes is not None and self._env_episodes.episodes > 0:
+            self.logger.record("rollout/env_episodes", self._env_episodes.env_episodes / self._env_episodes.episodes)
         self._reset_rollout_stats()
         super().dump_logs()
 
@@ -374,8 +405,17 @@ class CAIR(FeedbackCollector, SAC):
     _train_teach_conservative = train_teach_conservative
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        # Env learner: SAC's update on the Env buffer (environment reward).
-        super().train(gradient_steps, batch_size)
+        # Env learner: SAC's update on the Env buffer (environment reward); with teach_proposal_target, on IBRL's target.
+        if self.teach_proposal_target:
+            critic_target = self.critic_target
+            self.critic_target = proposal = TeachProposalTarget(critic_target, self.teach_actor)  # type: ignore[assignment]
+            try:
+                super().train(gradient_steps, batch_size)
+            finally:
+                self.critic_target = critic_target
+            self.logger.record("train/teach_proposal_share", proposal.last_teach_share)
+        else:
+            super().train(gradient_steps, batch_size)
         if self.env_bc_coef > 0.0:
             self._train_env_towards_taken(gradient_steps, batch_size)
         if self._consistency is not None:  # the teacher's consistency with Env's critic after its update

@@ -4,6 +4,8 @@ CAIR policies: SAC's policy plus a second actor-critic (Teach), and the trust bl
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import torch as th
@@ -13,10 +15,14 @@ from stable_baselines3.common.torch_layers import CombinedExtractor, NatureCNN
 from stable_baselines3.common.type_aliases import PyTorchObs, Schedule
 from stable_baselines3.sac.policies import Actor, SACPolicy
 
+from sb3_cair.common.critics import layer_norm_critic
+
 #: The trust measures :func:`cair_blend` knows.
 TRUST_OPTIONS = ("kl", "reference", "squashed")
 #: The filters :class:`CAIRPolicy` can apply to the trust (None: none, the paper's CAIR).
 TRUST_FILTERS = (None, "q", "soft_q")
+#: Which of CAIR's policies acts (:meth:`CAIRPolicy.acting_as`): the blend (CAIR's), Env's actor alone, Teach's alone.
+ACTING_POLICIES = ("blend", "env", "teach")
 
 
 def validate_kappa(kappa: Any) -> float:
@@ -164,6 +170,9 @@ class CAIRPolicy(SACPolicy):
         ``tau`` their disagreement at the two actions (mean of ``|Q_1 - Q_2|``): a critic that is unsure, or flat
         (an untrained one), leaves the paper's blend; a confident one that rates Teach's action lower hands
         control back to Env
+    :param critic_layer_norm: ``LayerNorm`` after each hidden layer of both learners' critics (RLPD; see
+        :mod:`sb3_cair.common.critics`), so that a critic trained on actions another policy chose cannot extrapolate
+        without bound to its own actor's; ``False`` (default): SB3's critic
     """
 
     teach_actor: Actor
@@ -176,8 +185,17 @@ class CAIRPolicy(SACPolicy):
         kappa: float = 0.9,
         trust: str = "kl",
         trust_filter: str | None = None,
+        critic_layer_norm: bool = False,
         **kwargs: Any,
     ):
+        if not isinstance(critic_layer_norm, bool):
+            raise ValueError(f"critic_layer_norm must be True or False, got {critic_layer_norm!r}.")
+        self.critic_layer_norm = critic_layer_norm
+        #: Which policy ``predict`` acts from: ``"blend"`` (CAIR's), ``"env"`` or ``"teach"`` (see ``acting_as``).
+        self.acting = "blend"
+        #: Per environment of a batch, whether Env's actor acts alone there (a bool tensor of shape (n_envs, 1)), set
+        #: by CAIR while it collects (``env_episode_share``); None: the blend acts everywhere.
+        self.env_acts: th.Tensor | None = None
         self._kappa = validate_kappa(kappa)
         self._trust = validate_trust(trust)
         self._trust_filter = validate_trust_filter(trust_filter)
@@ -241,10 +259,33 @@ class CAIRPolicy(SACPolicy):
         )
         self.teach_critic_target.set_training_mode(False)
 
+    def make_critic(self, features_extractor: Any = None) -> ContinuousCritic:
+        if not self.critic_layer_norm:
+            return super().make_critic(features_extractor)
+        critic_kwargs = self._update_features_extractor(self.critic_kwargs, features_extractor)
+        return layer_norm_critic(critic_kwargs).to(self.device)
+
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(kappa=self._kappa, trust=self._trust, trust_filter=self._trust_filter)
+        if self.critic_layer_norm:  # (absent otherwise, so that models saved before it load)
+            data.update(critic_layer_norm=True)
         return data
+
+    @contextmanager
+    def acting_as(self, learner: str) -> Iterator[None]:
+        """
+        Within this context, ``predict`` (and so ``model.predict`` and SB3's ``evaluate_policy``) acts from one
+        learner: ``"env"``, Env's actor alone (SAC's distribution: its mean and std), ``"teach"``, Teach's actor
+        alone, or ``"blend"``, CAIR's. Evaluations read each learner's policy this way.
+        """
+        if learner not in ACTING_POLICIES:
+            raise ValueError(f"learner must be one of {ACTING_POLICIES}, got {learner!r}.")
+        before, self.acting = self.acting, learner
+        try:
+            yield
+        finally:
+            self.acting = before
 
     def reset_noise(self, batch_size: int = 1) -> None:
         """Sample new gSDE exploration matrices for both learners' actors (gSDE only)."""
@@ -276,6 +317,9 @@ class CAIRPolicy(SACPolicy):
         factor = self.engagement_scale * self.consistency_scale
         if factor != 1.0:
             scale = factor if scale is None else scale * factor
+        if self.env_acts is not None:  # Env's actor alone in these environments (trust 0 gives Env's mean exactly)
+            env_alone = (~self.env_acts).to(mean_env.dtype)
+            scale = env_alone if scale is None else scale * env_alone
         mean, delta = cair_blend(mean_env, std_env, mean_teach, self._kappa, self._trust, trust_scale=scale)
         return self.actor.action_dist.proba_distribution(mean, log_std, **kwargs), delta
 
@@ -292,6 +336,10 @@ class CAIRPolicy(SACPolicy):
         return th.where(q_teach >= q_env, mean_teach, mean_env)
 
     def _predict(self, observation: PyTorchObs, deterministic: bool = False) -> th.Tensor:
+        if self.acting != "blend":
+            actor = self.actor if self.acting == "env" else self.teach_actor
+            self.last_trust = None
+            return actor(observation, deterministic=deterministic)
         distribution, delta = self.blended_distribution(observation)
         self.last_trust = delta.detach()
         return distribution.get_actions(deterministic=deterministic)

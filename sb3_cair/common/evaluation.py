@@ -17,6 +17,13 @@ critic's value of its actor's deterministic action (the lower of twin critics, a
 whose values leave the range the task's rewards allow (on Robot Push Multi, -1 a step: between -1/(1 - gamma) and
 0) has diverged, whatever the success says. Reading them takes no random numbers: training is unchanged.
 
+For a policy made of two learners (CAIR's, whose policy has ``acting_as``), each evaluation also evaluates each
+learner's actor alone, deterministic as the blend's evaluation is, on the same reset seeds: ``env_results`` and
+``env_successes`` (Env's actor), ``teach_results`` and ``teach_successes`` (Teach's), of shape (evaluations,
+episodes) as SB3's ``results`` and ``successes``, logged as ``eval/env_mean_reward``, ``eval/env_success_rate`` and
+the same for ``teach``. Where no ``eval_seed`` is given, those three evaluations are seeded from the model's seed
+and the step count, so that they play the same episodes.
+
     >>> from sb3_cair.common.evaluation import InfoEvalCallback
     >>> callback = InfoEvalCallback(eval_env, info_keys=("ever_at_goal", "ball_off_table"), log_path="logs/")  # doctest: +SKIP
 
@@ -34,6 +41,7 @@ from typing import Any
 import numpy as np
 import torch as th
 from stable_baselines3.common.callbacks import EvalCallback
+from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_cair.common.checkpoints import fresh_physics, restart_seed
 
@@ -50,6 +58,9 @@ LEARNER_READINGS = (
     ("teach_ent_coef", None, None, ("teach_log_ent_coef", "teach_ent_coef_tensor")),
 )
 LEARNER_KEYS = tuple(reading[0] for reading in LEARNER_READINGS)
+#: The learners evaluated alone beside a two-learner policy's blend, and the arrays each one's evaluation fills.
+ALONE = ("env", "teach")
+ALONE_KEYS = tuple(f"{learner}_{array}" for learner in ALONE for array in ("results", "successes"))
 
 
 def deterministic_q(actor: Any, critic: Any, observations: Any) -> float:
@@ -105,7 +116,7 @@ class InfoEvalCallback(EvalCallback):
         super().__init__(eval_env, **kwargs)
         self.eval_seed = eval_seed
         info_keys = tuple(info_keys)
-        reserved = (*SB3_EVALUATION_ARRAYS, TRUST_KEY, *LEARNER_KEYS)
+        reserved = (*SB3_EVALUATION_ARRAYS, TRUST_KEY, *LEARNER_KEYS, *ALONE_KEYS)
         taken = [key for key in info_keys if key in reserved and key != "successes"]
         if taken or not all(isinstance(key, str) and key for key in info_keys):
             raise ValueError(
@@ -122,6 +133,7 @@ class InfoEvalCallback(EvalCallback):
         self._visited: list[Any] = []  # the states this evaluation acted in, for the critics' readings
         self._episodes_done = 0  # ... and how many of its episodes have ended
         self._readings_now: dict[str, float] = {}  # its readings, once its last episode has ended
+        self.evaluations_alone: dict[str, list[list[float]]] = {}  # ALONE_KEYS, for a policy of two learners
 
     def _init_callback(self) -> None:
         super()._init_callback()
@@ -132,6 +144,45 @@ class InfoEvalCallback(EvalCallback):
 
     def _blends(self) -> bool:
         return self.model is not None and hasattr(self.model.policy, "last_trust")
+
+    def _two_learners(self) -> bool:
+        return self.model is not None and hasattr(self.model.policy, "acting_as")
+
+    def _evaluation_seed(self) -> int | None:
+        """The seed of this evaluation's episodes: ``eval_seed``'s, else for two learners the model's, else None."""
+        if self.eval_seed is not None:
+            return restart_seed(self.eval_seed, self.num_timesteps)
+        if self._two_learners():
+            return restart_seed(self.model.seed, self.num_timesteps)
+        return None
+
+    def _evaluate_alone(self, learner: str, seed: int | None) -> None:
+        """Evaluate one learner's actor alone on the episodes the blend's evaluation played (``seed``)."""
+        if seed is not None:
+            fresh_physics(self.eval_env)
+            self.eval_env.seed(seed)
+        successes: list[float] = []
+
+        def success(locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+            if locals_["done"] and "is_success" in locals_["info"]:
+                successes.append(float(locals_["info"]["is_success"]))
+
+        with self.model.policy.acting_as(learner):  # type: ignore[operator]
+            returns, _ = evaluate_policy(
+                self.model, self.eval_env, n_eval_episodes=self.n_eval_episodes, render=self.render,
+                deterministic=self.deterministic, return_episode_rewards=True, warn=self.warn, callback=success,
+            )  # fmt: skip
+        results = [float(r) for r in returns]  # type: ignore[union-attr]
+        done_before = len(self.evaluations_timesteps) - 1  # (evaluations made before these were kept: NaN)
+        for array, values in (("results", results), ("successes", successes)):
+            if array == "successes" and not successes:
+                continue
+            kept = self.evaluations_alone.setdefault(f"{learner}_{array}", [])
+            kept += [[float("nan")] * self.n_eval_episodes for _ in range(max(done_before - len(kept), 0))]
+            kept.append(values)
+        self.logger.record(f"eval/{learner}_mean_reward", float(np.mean(results)))
+        if successes:
+            self.logger.record(f"eval/{learner}_success_rate", float(np.mean(successes)))
 
     def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
         super()._log_success_callback(locals_, globals_)
@@ -173,10 +224,14 @@ class InfoEvalCallback(EvalCallback):
             self._info_buffer = {key: [] for key in self.info_keys}
             self._trust_buffer, self._trust_running, self._visited = [], {}, []
             self._episodes_done, self._readings_now = 0, {}
-            if self.eval_seed is not None:  # (on a new physics world where the env keeps one, see fresh_physics)
+            seed = self._evaluation_seed()
+            if seed is not None:  # (on a new physics world where the env keeps one, see fresh_physics)
                 fresh_physics(self.eval_env)
-                self.eval_env.seed(restart_seed(self.eval_seed, self.num_timesteps))
+                self.eval_env.seed(seed)
         continue_training = super()._on_step()
+        if evaluating and self._two_learners():
+            for learner in ALONE:
+                self._evaluate_alone(learner, seed)
         if evaluating:
             done_before = len(self.evaluations_timesteps) - 1  # (evaluations made before a reading was kept: NaN)
             for key, value in self._readings_now.items():
@@ -187,7 +242,11 @@ class InfoEvalCallback(EvalCallback):
             missing = len(self.evaluations_timesteps) - 1 - len(self.evaluations_trust)
             self.evaluations_trust += [[np.nan] * self.n_eval_episodes for _ in range(max(missing, 0))]
             self.evaluations_trust.append(self._trust_buffer)
-        if evaluating and self.log_path is not None and (self.info_keys or self._blends() or self.evaluations_learners):
+        if (
+            evaluating
+            and self.log_path is not None
+            and (self.info_keys or self._blends() or self.evaluations_learners or self.evaluations_alone)
+        ):
             for key in self.info_keys:
                 self.evaluations_info[key].append(self._info_buffer[key])
             self._save()
@@ -203,6 +262,7 @@ class InfoEvalCallback(EvalCallback):
             **self.evaluations_info,
             **({TRUST_KEY: self.evaluations_trust} if self.evaluations_trust else {}),
             **self.evaluations_learners,
+            **self.evaluations_alone,
         }
         np.savez(self.log_path, **arrays)
 
@@ -232,6 +292,9 @@ class InfoEvalCallback(EvalCallback):
             for key in LEARNER_KEYS:  # (the same)
                 if key in data:
                     self.evaluations_learners[key] = [float(v) for v in np.asarray(data[key])[:n]]
+            for key in ALONE_KEYS:  # (the same)
+                if key in data:
+                    self.evaluations_alone[key] = [list(r) for r in np.asarray(data[key])[:n]]
         if self.evaluations_results:
             self.best_mean_reward = max(float(np.mean(r)) for r in self.evaluations_results)
             self.last_mean_reward = float(np.mean(self.evaluations_results[-1]))
