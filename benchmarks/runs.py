@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from runner.cell import monitor_timeline, run_folders, threads_of
 
-from sb3_cair.common.evaluation import TRUST_KEY
+from sb3_cair.common.evaluation import ALONE, LEARNER_KEYS, TRUST_KEY
 
 METRIC = {"rpm": ("success rate", "successes"), "rpmb": ("success rate", "successes"), "bw": ("evaluation return", "results")}
 TASK_NAMES = {
@@ -25,6 +25,10 @@ TASK_NAMES = {
 RPM_TASKS = {"rpm": "A", "rpmb": "B"}
 #: What the evaluations record of the ball (sb3_cair.envs.BALL_INFO_KEYS beyond is_success), as the report names it.
 BALL_KEYS = {"ever_at_goal": "ever at a goal", "ball_off_table": "ball off the table", "steps_at_goal": "steps at a goal"}
+#: The values a critic can hold on each task, from its rewards: Robot Push Multi's are 0 or -1 a step, so with gamma
+#: 0.99 nothing outside [-100, 0] exists (a margin of 10 below and 5 above for the entropy bonus and noise, as issue 49
+#: states the bar). BipedalWalker-v3 has no such bound: its critics are judged against SAC's on the same seed.
+CRITIC_RANGE = {"rpm": (-110.0, 5.0), "rpmb": (-110.0, 5.0)}
 
 
 @dataclass
@@ -48,6 +52,10 @@ class Run:
     threads: int = 1  # torch threads of its training (the command's --num-threads)
     processors: tuple[str, ...] = ()  # the processors its sittings ran on, where cell.json recorded them
     trust: np.ndarray | None = None  # CAIR: the mean trust at each point (over episodes), where evaluations recorded it
+    # CAIR: the metric of each learner's actor alone ("env", "teach") at each point, where evaluations recorded it
+    alone: dict[str, np.ndarray] = field(default_factory=dict)
+    # the learners' readings at each point (q_mean, ent_coef, teach_q_mean, teach_ent_coef), where recorded
+    readings: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def processors_of(record: dict) -> tuple[str, ...]:
@@ -79,6 +87,8 @@ def load_runs(results: Path) -> list[Run]:
         steps = data["timesteps"]
         ball = {k: data[k].mean(axis=1) for k in BALL_KEYS if k in data}  # cells from before evaluations kept them: none
         trust = data[TRUST_KEY].mean(axis=1) if TRUST_KEY in data else None  # (evaluations, episodes), as the ball's
+        alone = {who: data[f"{who}_{key}"].mean(axis=1) for who in ALONE if f"{who}_{key}" in data}
+        readings = {k: np.asarray(data[k], dtype=float) for k in LEARNER_KEYS if k in data}
         runs.append(
             Run(task, record["row"]["name"], record["seed"], steps, values, data["results"].mean(axis=1),
                 _wall_clock(cell, steps), record["wall_seconds"], record["command"],
@@ -86,7 +96,7 @@ def load_runs(results: Path) -> list[Run]:
                 record.get("budget", {}).get("steps", int(steps[-1])), ball,
                 sum(s["seconds"] or 0.0 for s in record.get("sittings", [])) or record["wall_seconds"],
                 (record.get("load_average") or {}).get("mean"), threads_of(record["command"]), processors_of(record),
-                trust)
+                trust, alone, readings)
         )  # fmt: skip
     return runs
 
@@ -108,6 +118,21 @@ def aligned(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
     """The evaluation points every run has, and the runs' metric there (one row per run)."""
     n = min(len(r.steps) for r in runs)
     return runs[0].steps[:n], np.stack([r.values[:n] for r in runs])
+
+
+def level(values: np.ndarray, window: int = 3) -> np.ndarray:
+    """The mean of each ``window`` consecutive evaluations (a level a single lucky evaluation cannot reach); one value
+    per window, so ``len(values) - window + 1`` of them (none for a shorter run)."""
+    if len(values) < window:
+        return np.array([])
+    return np.convolve(values, np.ones(window) / window, mode="valid")
+
+
+def first_level(run: Run, threshold: float, window: int = 3) -> int | None:
+    """The step count of the last evaluation of the first ``window`` consecutive ones whose mean reaches
+    ``threshold`` (None if none does)."""
+    reached = np.nonzero(level(run.values, window) >= threshold - 1e-9)[0]
+    return int(run.steps[reached[0] + window - 1]) if len(reached) else None
 
 
 def held_values(run: Run, n: int, times: np.ndarray) -> np.ndarray:

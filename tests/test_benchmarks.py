@@ -397,11 +397,13 @@ def test_a_time_limit_starts_only_the_cells_that_fit_and_lists_the_others(tmp_pa
 def test_the_confirmation_seeds_run_only_in_their_own_profile(tmp_path):
     runner = _runner()
     reserved = runner.profiles.RESERVED_SEEDS
-    assert sorted(reserved) == [6, 7, 8]
+    assert sorted(reserved) == [6, 7, 8, 13, 14, 15]  # (13-15: issue 49's confirmation, whose profile is not made yet)
     for name, spec in runner.profiles.PROFILES.items():  # no other profile lists them among its seeds
-        assert name == "handover-confirm" or not set(spec["seeds"]) & set(reserved), name
+        assert not {s for s in spec["seeds"] if reserved.get(s, name) != name}, name
     with pytest.raises(SystemExit, match=r"seeds \[6, 8\] are reserved for the profile 'handover-confirm'"):
         runner.cell.make_cells("long-reach", tmp_path, ["rpmb/sac"], [0, 6, 8])
+    with pytest.raises(SystemExit, match=r"seeds \[13\] are reserved for the profile 'env-learning-confirm'"):
+        runner.cell.make_cells("env-learning", tmp_path, ["rpmb/sac-small"], [13])
     cells = runner.cell.make_cells("handover-confirm", tmp_path, None, None)
     assert {c.seed for c in cells} == {6, 7, 8} and len(cells) == 3 * 10
     chosen = {c.row.task: c for c in cells if c.row.name in ("cair-push-tgamma09-envbc", "cair-seeable-envbc")}

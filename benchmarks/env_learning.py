@@ -1,0 +1,200 @@
+"""
+The report of a profile folder on Env's learning from the blend's data (issue 49): for every CAIR row, what the blend,
+Env's actor alone and Teach's actor alone reach at each evaluation, and whether each learner's critic stayed in the
+range its rewards allow; SAC beside, on the same seeds.
+
+    python benchmarks/env_learning.py benchmarks/results/env_learning --out benchmarks/results/env_learning/report.md
+
+Success (Robot Push Multi) or return (BipedalWalker-v3) of each policy is the mean over the run's evaluations and the
+mean of its last three ("at the end"); "best level" is the best mean of three consecutive evaluations (a level one
+lucky evaluation cannot make). A critic's reading at an evaluation is the mean, over the states the blend's
+evaluation visited, of the lower twin's value of its own actor's deterministic action (``q_mean``). A cell is flagged
+"out of range" when Env's reading leaves ``runs.CRITIC_RANGE`` at any evaluation (Robot Push Multi: [-110, +5]) or,
+on BipedalWalker-v3, three times SAC's range on the same seed; and when Env's entropy coefficient exceeds ten times
+SAC's largest on the same seed. Values are per seed, then the mean over seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from runs import CRITIC_RANGE, METRIC, RPM_TASKS, Run, group, level, load_runs
+
+POLICIES = (("blend", "CAIR (blend)"), ("env", "Env alone"), ("teach", "Teach alone"))
+
+
+def curve(run: Run, policy: str) -> np.ndarray | None:
+    """A run's metric for one policy at each evaluation: the blend's is the run's own (SAC's too)."""
+    return run.values if policy == "blend" else run.alone.get(policy)
+
+
+def critic_range(task: str, run: Run, sac: Run | None) -> tuple[float, float] | None:
+    """The range Env's critic may hold on ``task``: the rewards' bound, or three times SAC's on the same seed."""
+    if task in CRITIC_RANGE:
+        return CRITIC_RANGE[task]
+    if sac is None or "q_mean" not in sac.readings:
+        return None
+    low, high = np.nanmin(sac.readings["q_mean"]), np.nanmax(sac.readings["q_mean"])
+    return (min(3 * low, low / 3), max(3 * high, high / 3))
+
+
+def flags(task: str, run: Run, sac: Run | None) -> list[str]:
+    """What is out of range in one CAIR cell: Env's critic, Teach's critic (feedback +-1: +-100 at gamma 0.99), the
+    entropy coefficient against SAC's."""
+    found = []
+    allowed = critic_range(task, run, sac)
+    q = run.readings.get("q_mean")
+    if allowed is not None and q is not None and (np.nanmin(q) < allowed[0] or np.nanmax(q) > allowed[1]):
+        found.append(f"Env critic {np.nanmin(q):+,.0f} to {np.nanmax(q):+,.0f}")
+    teach_q = run.readings.get("teach_q_mean")
+    if teach_q is not None and np.nanmax(np.abs(teach_q)) > 110:
+        found.append(f"Teach critic {np.nanmin(teach_q):+,.0f} to {np.nanmax(teach_q):+,.0f}")
+    ent, sac_ent = run.readings.get("ent_coef"), sac.readings.get("ent_coef") if sac is not None else None
+    if ent is not None and sac_ent is not None and np.nanmax(ent) > 10 * np.nanmax(sac_ent):
+        found.append(f"entropy coefficient {np.nanmax(ent) / np.nanmax(sac_ent):.0f}x SAC's")
+    return found
+
+
+def _fmt(values: list[float], digits: int) -> str:
+    shown = [f"{v:.{digits}f}" if np.isfinite(v) else "-" for v in values]
+    finite = [v for v in values if np.isfinite(v)]
+    mean = f"{np.mean(finite):.{digits}f}" if finite else "-"
+    return f"{mean} ({' / '.join(shown)})"
+
+
+def row_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[str]:
+    digits = 2 if task in RPM_TASKS else 0
+    header = "| row | seeds | policy | mean over the run | at the end (last 3) | best level (3 evaluations) |"
+    lines = [header, "|---|---|---|---|---|---|"]
+    for name in sorted(rows, key=lambda n: (n != sac_name, n)):
+        runs = sorted(rows[name], key=lambda r: r.seed)
+        seeds = ", ".join(str(r.seed) for r in runs)
+        for policy, label in POLICIES:
+            curves = [curve(r, policy) for r in runs]
+            if any(c is None for c in curves):
+                continue
+            means = [float(np.mean(c)) for c in curves]
+            ends = [float(np.mean(c[-3:])) for c in curves]
+            best = [float(level(c).max()) if len(level(c)) else float("nan") for c in curves]
+            shown = "SAC" if name == sac_name else label
+            lines.append(f"| {name} | {seeds} | {shown} | {_fmt(means, digits)} | {_fmt(ends, digits)} | "
+                         f"{_fmt(best, digits)} |")  # fmt: skip
+    return lines
+
+
+def critic_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[str]:
+    sac_by_seed = {r.seed: r for r in rows.get(sac_name, [])}
+    lines = ["| row | seed | Env critic, min to max | at the end | Env entropy coef., max | Teach critic, min to max "
+             "| out of range |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for name in sorted(rows, key=lambda n: (n != sac_name, n)):
+        for run in sorted(rows[name], key=lambda r: r.seed):
+            q, ent, tq = (run.readings.get(k) for k in ("q_mean", "ent_coef", "teach_q_mean"))
+            if q is None:
+                continue
+            teach = f"{np.nanmin(tq):+,.1f} to {np.nanmax(tq):+,.1f}" if tq is not None else "-"
+            found = "-" if name == sac_name else "; ".join(flags(task, run, sac_by_seed.get(run.seed))) or "none"
+            lines.append(
+                f"| {name} | {run.seed} | {np.nanmin(q):+,.1f} to {np.nanmax(q):+,.1f} | {q[-1]:+,.1f} | "
+                f"{np.nanmax(ent):.3f} | {teach} | {found} |"
+                if ent is not None
+                else f"| {name} | {run.seed} | {np.nanmin(q):+,.1f} to {np.nanmax(q):+,.1f} | {q[-1]:+,.1f} | - | "
+                f"{teach} | {found} |"
+            )
+    return lines
+
+
+def plot(task: str, rows: dict[str, list[Run]], sac_name: str, out: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = sorted(n for n in rows if n != sac_name)
+    fig, axes = plt.subplots(2, len(names), figsize=(3.2 * len(names), 5.6), sharex=True, squeeze=False)
+    sac = rows.get(sac_name, [])
+    for column, name in enumerate(names):
+        ax, critic_ax = axes[0, column], axes[1, column]
+        runs = rows[name]
+        n = min(len(r.steps) for r in runs)
+        steps = runs[0].steps[:n] / 1000
+        for policy, label in POLICIES:
+            curves = [curve(r, policy) for r in runs]
+            if all(c is not None for c in curves):
+                ax.plot(steps, np.mean([c[:n] for c in curves], axis=0), label=label)  # type: ignore[index]
+        if sac:
+            m = min(n, *(len(r.steps) for r in sac))
+            ax.plot(steps[:m], np.mean([r.values[:m] for r in sac], axis=0), "k--", label="SAC")
+        ax.set_title(name, fontsize=9)
+        ax.set_ylabel(METRIC[task][0] if column == 0 else "")
+        for run in runs:
+            if "q_mean" in run.readings:
+                critic_ax.plot(steps, run.readings["q_mean"][:n], color="C1", alpha=0.7)
+        for run in sac:
+            if "q_mean" in run.readings:
+                critic_ax.plot(run.steps / 1000, run.readings["q_mean"], "k--", alpha=0.5)
+        if task in CRITIC_RANGE:
+            critic_ax.axhspan(*CRITIC_RANGE[task], color="green", alpha=0.1)
+        critic_ax.set_yscale("symlog", linthresh=100)
+        critic_ax.set_xlabel("env steps (thousands)")
+        critic_ax.set_ylabel("Env critic (SAC dashed)" if column == 0 else "")
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    name = f"{task}_env_learning.png"
+    fig.savefig(out / name, dpi=90)
+    plt.close(fig)
+    return name
+
+
+def _template(command: list[str]) -> str:
+    """A cell's command with its seed as SEED, and the interpreter as ``python``."""
+    shown = ["python" if i == 0 else ("SEED" if command[i - 1] == "--seed" else part) for i, part in enumerate(command)]
+    return " ".join(f'"{part}"' if " " in part else part for part in shown)
+
+
+def cell_lines(runs: list[Run]) -> list[str]:
+    """Per row: its command (seed as SEED), the minutes a cell took, the machine's load and the processors."""
+    lines = []
+    for name, cells in sorted(group(runs, runs[0].task).items()):
+        minutes = ", ".join(f"{r.wall_total / 60:.1f}" for r in sorted(cells, key=lambda r: r.seed))
+        loads = [r.load for r in cells if r.load is not None]
+        cpus = sorted({cpu for r in cells for cpu in r.processors}) or ["not recorded"]
+        threads = sorted({r.threads for r in cells})
+        lines += [f"- `{name}`: {minutes} min a cell (seeds in order), load average {np.mean(loads):.1f}, "
+                  f"{', '.join(cpus)}, {'/'.join(map(str, threads))} torch thread(s), code "
+                  f"{', '.join(sorted({r.code for r in cells}))}" if loads else f"- `{name}`: {minutes} min a cell",
+                  f"  `{_template(cells[0].command)}`"]  # fmt: skip
+    return lines
+
+
+def report(results: Path, out: Path, sac_name: str = "sac-small") -> str:
+    runs = load_runs(results)
+    lines = ["# Env learning from the blend's data", "",
+             f"Generated by `python benchmarks/env_learning.py {results} --out {out}` from the cells' `evaluations.npz`; "
+             "see the script's docstring for each column.", ""]  # fmt: skip
+    for task in METRIC:
+        rows = group(runs, task)
+        if not rows:
+            continue
+        lines += [f"## {task}", "", "### What each policy reaches", "", *row_table(task, rows, sac_name), ""]
+        lines += ["### The critics", "", *critic_table(task, rows, sac_name), ""]
+        lines += [f"![{task}]({plot(task, rows, sac_name, out.parent)})", ""]
+        lines += ["### Cells", "", *cell_lines([r for r in runs if r.task == task]), ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("results", type=Path, help="a profile's folder (e.g. benchmarks/results/env_learning)")
+    parser.add_argument("--out", type=Path, help="the report's path (default: report.md in the folder)")
+    parser.add_argument("--sac", default="sac-small", help="the SAC row the CAIR rows are compared with")
+    args = parser.parse_args(argv)
+    out = args.out or args.results / "report.md"
+    out.write_text(report(args.results, out, args.sac) + "\n")
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,154 @@
+"""Env learning from the blend's data: LayerNorm critics, Teach's proposal in Env's target (IBRL), Env acting alone on
+a share of the episodes (JSRL), and the evaluations of each learner alone. Each option is off by default."""
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.vec_env import DummyVecEnv
+from torch import nn
+
+from sb3_cair import CAIR
+from sb3_cair.cair.env_learning import EnvEpisodes, TeachProposalTarget
+from sb3_cair.common.critics import LayerNormContinuousCritic
+from sb3_cair.common.evaluation import InfoEvalCallback
+from tests.conftest import SMALL, taught_pendulum
+
+SMALL_LN = dict(net_arch=[64, 64], critic_layer_norm=True)
+
+
+def small_cair(**kwargs):
+    options = dict(learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=0)
+    options.update(kwargs)
+    return CAIR("MlpPolicy", taught_pendulum(), **options)
+
+
+def test_defaults_are_the_papers():
+    model = small_cair()
+    assert model.teach_proposal_target is False and model.env_episode_share == 0.0 and model._env_episodes is None
+    assert not model.policy.critic_layer_norm
+    assert not any(isinstance(m, nn.LayerNorm) for m in model.policy.modules())
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(teach_proposal_target="yes"), "teach_proposal_target"),
+        (dict(teach_proposal_target=1), "teach_proposal_target"),
+        (dict(env_episode_share=1.5), "env_episode_share"),
+        (dict(env_episode_share=-0.1), "env_episode_share"),
+        (dict(env_episode_share="half"), "env_episode_share"),
+        (dict(env_episode_share=True), "env_episode_share"),
+        (dict(policy_kwargs=dict(net_arch=[8], critic_layer_norm="on")), "critic_layer_norm"),
+    ],
+)
+def test_bad_option_values(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        small_cair(**kwargs)
+
+
+def test_layer_norm_critic_is_bounded_for_any_action_and_survives_save_and_load(tmp_path):
+    model = small_cair(policy_kwargs=SMALL_LN)
+    for critic in (model.critic, model.critic_target, model.teach_critic, model.teach_critic_target):
+        assert isinstance(critic, LayerNormContinuousCritic)
+        assert sum(isinstance(m, nn.LayerNorm) for m in critic.modules()) == 4  # two hidden layers, twin critics
+    # LayerNorm's output has norm sqrt(width) (times its gain): the value of any input, however far from the data,
+    # is bounded by |w_out| sqrt(width) max|gain| + |b_out| plus the shift of the last LayerNorm's bias
+    obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(16)]))
+    far = th.full((16, 1), 1e6)
+    for q_net in model.critic.q_networks:
+        out, norm = q_net[-1], q_net[-3]
+        bound = (out.weight.norm() * (norm.weight.abs().max() * 64**0.5 + norm.bias.norm()) + out.bias.abs()).item()
+        value = q_net(th.cat([obs, far], dim=1))
+        assert value.abs().max().item() <= bound + 1e-4
+    model.learn(150)
+    model.save(tmp_path / "m")
+    loaded = CAIR.load(tmp_path / "m")
+    assert loaded.policy.critic_layer_norm and isinstance(loaded.critic, LayerNormContinuousCritic)
+    for name, param in model.policy.state_dict().items():
+        assert th.equal(param, loaded.policy.state_dict()[name]), name
+
+
+def test_teach_proposal_target_is_the_better_of_both_actions_and_keeps_the_target_parameters():
+    model = small_cair()
+    target = TeachProposalTarget(model.critic_target, model.teach_actor)
+    assert [p.data_ptr() for p in target.parameters()] == [p.data_ptr() for p in model.critic_target.parameters()]
+    obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(32)]))
+    env_action = th.rand(32, 1) * 2 - 1
+    twins = target(obs, env_action)
+    assert len(twins) == 2 and th.equal(twins[0], twins[1])
+    # an independent computation: the lower twin of each action, then the higher of the two actions
+    with th.no_grad():
+        teach_action = model.teach_actor(obs, deterministic=True)
+        q_env = th.minimum(*model.critic_target(obs, env_action))
+        q_teach = th.minimum(*model.critic_target(obs, teach_action))
+    assert th.allclose(twins[0], th.maximum(q_env, q_teach))
+    assert target.last_teach_share == pytest.approx(float((q_teach > q_env).float().mean()))
+
+
+def test_teach_proposal_target_changes_only_envs_learning_and_is_logged(tmp_path):
+    default, on = small_cair().learn(300), small_cair(teach_proposal_target=True).learn(300)
+    assert "train/teach_proposal_share" in on.logger.name_to_value
+    assert 0.0 <= on.logger.name_to_value["train/teach_proposal_share"] <= 1.0
+    assert not th.equal(on.critic.qf0[0].weight, default.critic.qf0[0].weight)
+    assert type(on.critic_target).__name__ == "ContinuousCritic"  # the wrapper is gone after the update
+    on.save(tmp_path / "m")
+    assert CAIR.load(tmp_path / "m").teach_proposal_target is True
+
+
+def test_env_episodes_draw_the_share_from_their_own_generator():
+    episodes = EnvEpisodes(0.25, n_envs=2, seed=3)
+    for _ in range(2000):
+        episodes.episodes_ended(np.array([True, False]))
+    assert episodes.episodes == 2000 and abs(episodes.env_episodes / 2002 - 0.25) < 0.03
+    again = EnvEpisodes(0.25, n_envs=2, seed=3)
+    for _ in range(2000):
+        again.episodes_ended(np.array([True, False]))
+    assert again.env_episodes == episodes.env_episodes
+
+
+def test_env_acts_alone_in_its_episodes_and_the_blend_elsewhere():
+    model = small_cair(kappa=1.0)
+    model.learn(200)
+    obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(8)]))
+    policy = model.policy
+    with th.no_grad():
+        env_only = policy.actor(obs, deterministic=True)
+        blend = policy._predict(obs, deterministic=True)
+        policy.env_acts = th.tensor([[True], [False]] * 4)
+        masked = policy._predict(obs, deterministic=True)
+        policy.env_acts = None
+    assert th.equal(masked[0::2], env_only[0::2]) and th.equal(masked[1::2], blend[1::2])
+    assert not th.allclose(blend, env_only)  # (so that the check above could fail)
+
+
+def test_env_episode_share_acts_env_alone_in_training_and_is_logged():
+    model = small_cair(env_episode_share=0.5, kappa=1.0)
+    seen = []
+    original = model.policy.blended_distribution
+
+    def spy(observation):
+        seen.append(None if model.policy.env_acts is None else bool(model.policy.env_acts.all()))
+        return original(observation)
+
+    model.policy.blended_distribution = spy  # type: ignore[method-assign]
+    model.learn(1200)  # six Pendulum episodes of 200 steps
+    assert model._env_episodes.episodes == 6
+    assert set(seen) == {True, False} and model.policy.env_acts is None
+    assert 0.0 <= model.logger.name_to_value["rollout/env_episodes"] <= 1.0
+
+
+def evaluated(tmp_path, **kwargs):
+    model = small_cair(**kwargs)
+    callback = InfoEvalCallback(DummyVecEnv([taught_pendulum]), n_eval_episodes=2, eval_freq=150, log_path=str(tmp_path))
+    model.learn(300, callback=callback)
+    return np.load(tmp_path / "evaluations.npz")
+
+
+def test_each_evaluation_reads_the_blend_env_alone_and_teach_alone_on_the_same_episodes(tmp_path):
+    data = evaluated(tmp_path / "blend")
+    for key in ("env_results", "teach_results"):
+        assert data[key].shape == data["results"].shape == (2, 2)
+    assert not np.array_equal(data["env_results"], data["teach_results"])
+    # with no trust the blend is Env's actor: its evaluation is Env's alone, episode for episode (same resets)
+    no_trust = evaluated(tmp_path / "kappa0", kappa=0.0)
+    np.testing.assert_array_equal(no_trust["results"], no_trust["env_results"])
