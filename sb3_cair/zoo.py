@@ -42,14 +42,14 @@ TEACH_PARAMS = (
     "teach_ent_coef",
     "one_minus_teach_gamma",
     "teach_bc_coef",
-    "trust_filter",
 )
 
 
 def sample_cair_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
     """
-    CAIR's optuna search space: the zoo's SAC space plus the trust cap, the Teach learner's settings, the pull of
-    Teach towards approved actions (``teach_bc_coef``) and the Q-filter on the trust (``trust_filter``).
+    CAIR's optuna search space: the zoo's SAC space plus the trust cap, the Teach learner's settings and the pull of
+    Teach towards approved actions (``teach_bc_coef``). Not the Q-filter (``trust_filter``): against an actor trained on
+    the same critic it sets the trust to 0, so a search that samples it searches SAC.
     """
     from rl_zoo3.hyperparams_opt import sample_sac_params
 
@@ -60,7 +60,6 @@ def sample_cair_params(trial: Any, n_actions: int, n_envs: int, additional_args:
         "teach_ent_coef": trial.suggest_float("teach_ent_coef", 0.01, 1.0, log=True),
         "one_minus_teach_gamma": trial.suggest_float("one_minus_teach_gamma", 0.0001, 0.1, log=True),
         "teach_bc_coef": trial.suggest_categorical("teach_bc_coef", [0.0, 0.1, 0.4, 1.0]),
-        "trust_filter": trial.suggest_categorical("trust_filter", [None, "q"]),
     }
     trial.set_user_attr("teach_gamma", 1 - sampled["one_minus_teach_gamma"])
     hyperparams.update(_convert_teach_params(sampled))
@@ -261,7 +260,8 @@ def record_video(argv: list[str] | None = None) -> None:
     """
     The zoo's ``record_video`` with the package's algorithms and tasks registered (headless: MUJOCO_GL=egl), and
     one option of its own: ``--gif PATH`` also writes the video as an animated GIF (every second frame, at most
-    320 pixels wide), for a README or a slide.
+    320 pixels wide), for a README or a slide. Without ``-o`` the video goes to ``videos/`` in the current folder:
+    the zoo's own default is a folder inside the model's, which for the shipped agents is inside ``trained/``.
     """
     import glob
     import runpy
@@ -276,11 +276,15 @@ def record_video(argv: list[str] | None = None) -> None:
             raise SystemExit("record_video: --gif takes the path of the GIF to write, e.g. --gif walker.gif")
         gif = args[at + 1]
         del args[at : at + 2]
+    if "-o" not in args and "--output-folder" not in args:
+        args += ["-o", "videos"]
+        print("record_video: writing the video to videos/ (-o sets another folder)")
     started = time.time()
     _register_to_act(args)
     runpy.run_module("rl_zoo3.record_video", run_name="__main__", alter_sys=False)
     if gif is not None:
-        where = args[args.index("-o") + 1] if "-o" in args else args[args.index("-f") + 1] if "-f" in args else "."
+        flag = "-o" if "-o" in args else "--output-folder"
+        where = args[args.index(flag) + 1]
         videos = [p for p in glob.glob(os.path.join(where, "**", "*.mp4"), recursive=True) if os.path.getmtime(p) >= started]
         if not videos:
             raise SystemExit(f"record_video: no video was written under {where!r} to make {gif!r} from.")

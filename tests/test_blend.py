@@ -218,7 +218,7 @@ def test_the_teachers_consistency_with_a_sure_critic(feedback, consistent):
     # disapproving everything agrees with it.
     from types import SimpleNamespace
 
-    from sb3_cair.cair.teach import TeacherConsistency
+    from sb3_cair.cair.trust_factors import TeacherConsistency
     from sb3_cair.common.buffers import FeedbackReplayBuffer
 
     space = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)

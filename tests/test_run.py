@@ -143,7 +143,7 @@ def test_teach_entropy_coefficient_follows_sac_s_rule(ent_coef):
     # takes what ent_coef takes), checked here against SAC itself.
     from stable_baselines3 import SAC
 
-    from sb3_cair.cair.teach import entropy_coefficient
+    from sb3_cair.cair.teach_update import entropy_coefficient
 
     sac = SAC("MlpPolicy", "Pendulum-v1", ent_coef=ent_coef, learning_rate=7e-4, policy_kwargs=dict(SMALL), seed=0)
     log_ent_coef, optimizer, tensor = entropy_coefficient(ent_coef, sac.device, 7e-4)
@@ -167,7 +167,7 @@ def test_teach_trains_with_every_attribute_sac_s_train_reads_swapped_or_shared()
 
     from stable_baselines3 import SAC
 
-    from sb3_cair.cair.teach import SHARED_WITH_TEACH, TEACH_COUNTERPARTS
+    from sb3_cair.cair.teach_update import SHARED_WITH_TEACH, TEACH_COUNTERPARTS
 
     def read(function):
         tree = ast.parse(textwrap.dedent(inspect.getsource(function)))

@@ -110,6 +110,10 @@ def test_record_video_writes_a_gif_too(tmp_path):
     assert list((tmp_path / "videos").glob("*.mp4"))
     with Image.open(tmp_path / "pendulum.gif") as gif:
         assert gif.n_frames >= 15 and gif.width <= 320  # every second frame of the video, at most 320 wide
+    before = set((tmp_path / "videos").glob("*.mp4"))
+    run(["-m", "sb3_cair.record_video", "--algo", "cair", "--env", "Pendulum-v1", "-f", "logs", "-n", "20"], tmp_path)
+    assert set((tmp_path / "videos").glob("*.mp4")) > before  # without -o: videos/ here, not inside the model's folder
+    assert not list((tmp_path / "logs").glob("**/*.mp4"))
     result = run(["-m", "sb3_cair.record_video", "--algo", "cair", "--env", "Pendulum-v1", "-f", "logs", "--gif"],
                  tmp_path, check=False)  # fmt: skip
     assert result.returncode != 0 and "--gif takes the path" in result.stderr
@@ -278,7 +282,7 @@ def test_zoo_run_killed_and_resumed_from_its_checkpoint(tmp_path):
     k = checkpoint["num_timesteps"]
     assert checkpoint["replay_buffer"] is not None
     saved = load_from_pkl(checkpoint["replay_buffer"])  # both learners' buffers, as the checkpoint has them
-    assert saved.env.size() == k and saved.teach.size() > 0
+    assert saved.env.size() == k and saved.feedback.size() > 0
     result = run([*args, "-n", "600", "--trained-agent", str(checkpoint["model"])], tmp_path)
     assert "Loading the checkpoint's replay buffer" in result.stdout
     resumed = tmp_path / "logs" / "cair" / "Pendulum-v1_2"
@@ -287,7 +291,7 @@ def test_zoo_run_killed_and_resumed_from_its_checkpoint(tmp_path):
     model.load_replay_buffer(resumed / "replay_buffer.pkl")
     assert model.replay_buffer.size() == 600
     np.testing.assert_array_equal(model.replay_buffer.observations[:k], saved.env.observations[:k])
-    assert model.teach_buffer.size() > saved.teach.size()
+    assert model.teach_buffer.size() > saved.feedback.size()
 
 
 TRAINED = Path(__file__).resolve().parents[1] / "trained"

@@ -3,7 +3,7 @@ CAIR, the algorithm: SAC with a second learner (Teach) trained on a teacher's fe
 
 Where things are: the blend and the policy that holds both actor-critics in :mod:`sb3_cair.cair.policies`; Teach's
 update (SAC's own ``train`` on swapped attributes), its schedule, entropy coefficient and the options beyond the paper
-in :mod:`sb3_cair.cair.teach`; reading the feedback from ``info`` and crediting it to past steps in
+in :mod:`sb3_cair.cair.teach_update`; reading the feedback from ``info`` and crediting it to past steps in
 :mod:`sb3_cair.common.collect` (the mixin this class starts with). This module wires them into SB3's ``SAC``: the
 constructor, the setup of Teach beside SAC's own, collecting, training, saving and loading.
 
@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import io
 import pathlib
+import warnings
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -37,10 +38,8 @@ from sb3_cair.cair.policies import (
     pop_blend_settings,
     validate_kappa,
 )
-from sb3_cair.cair.teach import (
+from sb3_cair.cair.teach_update import (
     TEACH_NOT_PICKLED,
-    EngagementTrust,
-    TeacherConsistency,
     TeachSchedule,
     check_options,
     init_teach_state,
@@ -51,6 +50,7 @@ from sb3_cair.cair.teach import (
     train_towards_approved,
     train_towards_taken,
 )
+from sb3_cair.cair.trust_factors import EngagementTrust, TeacherConsistency
 from sb3_cair.common.collect import FeedbackCollector, merge_policy_options, resolve_policy
 from sb3_cair.common.feedback import FEEDBACK_KEY
 
@@ -107,15 +107,15 @@ class CAIR(FeedbackCollector, SAC):
         critic rates Teach's action at least as high as Env's own (a Q-filter), or ``"soft_q"``: scale the trust
         by how surely Env's twin critics rate Teach's action below Env's own; see ``CAIRPolicy``
     :param engagement_window: ``None`` (the paper's, default) or a number of steps ``w``: the trust follows the
-        teacher's engagement (not in the paper; :class:`~sb3_cair.cair.teach.EngagementTrust`), so that a teacher
+        teacher's engagement (not in the paper; :class:`~sb3_cair.cair.trust_factors.EngagementTrust`), so that a teacher
         who stops gives control back to Env within about ``w`` steps, while one who keeps their pace keeps it
     :param consistency_prior: ``None`` (the paper's, default) or a number ``n0 > 0``: ``kappa`` is scaled by
         ``max(0, 2C - 1)``, with ``C`` Policy Shaping's consistency of the teacher with Env's critic, starting at 1
-        with ``n0`` virtual agreeing transitions (not in the paper; :class:`~sb3_cair.cair.teach.TeacherConsistency`)
+        with ``n0`` virtual agreeing transitions (not in the paper; :class:`~sb3_cair.cair.trust_factors.TeacherConsistency`)
     :param env_bc_coef: weight of a term (not in the paper; 0, the default, turns it off) that keeps Env's
         deterministic action near the actions of its buffer (the blend's, mostly Teach's), on the scale of SAC's
         actor loss as in TD3+BC: Env learns from transitions its own actor did not choose, where its critic can
-        extrapolate to its actor's actions and diverge; see :func:`~sb3_cair.cair.teach.train_towards_taken`
+        extrapolate to its actor's actions and diverge; see :func:`~sb3_cair.cair.teach_update.train_towards_taken`
     :param teach_proposal_target: ``False`` (SAC's target, the paper's, default) or ``True``: Env's TD target
         bootstraps from the better, under Env's target critic, of Env's and Teach's actions at the next state (IBRL's
         target; not in the paper), so that Env's critic learns the value of following Teach where Teach is better;
@@ -131,13 +131,13 @@ class CAIR(FeedbackCollector, SAC):
     :param teach_ent_coef: Teach learner's entropy coefficient (``'auto'``, ``'auto_0.1'`` or a float)
     :param teach_bc_coef: weight of a term (not in the paper; 0, the default, turns it off) that pulls Teach's
         deterministic action towards the actions the teacher approved, on the scale of SAC's actor loss as in TD3+BC
-        (its alpha 2.5 is ``teach_bc_coef`` 0.4); see :func:`~sb3_cair.cair.teach.train_towards_approved`
+        (its alpha 2.5 is ``teach_bc_coef`` 0.4); see :func:`~sb3_cair.cair.teach_update.train_towards_approved`
     :param teach_bc_actions: which actions of Teach's buffer ``teach_bc_coef`` pulls towards: ``"approved"``
         (default: those with feedback +1) or ``"taken"`` (all of them, the blend's, whatever the feedback: TD3+BC's
         term for Teach, which learns from actions the blend took rather than its own, as ``env_bc_coef`` for Env)
     :param teach_cql_coef: weight of a conservative term on Teach's critic (not in the paper; 0, the default, turns
         it off): CQL's push-down of its actor's actions against the actions the blend took, so that Teach's critic
-        does not over-rate actions its data do not cover; see :func:`~sb3_cair.cair.teach.train_teach_conservative`
+        does not over-rate actions its data do not cover; see :func:`~sb3_cair.cair.teach_update.train_teach_conservative`
     :param teach_updates_per_feedback: ``None`` (default, the paper's): Teach does as many gradient steps as
         Env. A number ``r > 0``: ``r`` gradient steps per feedback transition stored since its last update, so
         that a teacher who speaks on a tenth of the steps costs a tenth of Teach's updates
@@ -163,7 +163,7 @@ class CAIR(FeedbackCollector, SAC):
     }
     policy: CAIRPolicy
     teach_buffer: ReplayBuffer
-    # CAIR's own options and Teach's state (sb3_cair.cair.teach.init_teach_state), then beside SAC's own (setup_teach)
+    # CAIR's own options and Teach's state (sb3_cair.cair.teach_update.init_teach_state), then beside SAC's own (setup_teach)
     teach_learning_rate: float | Schedule
     teach_buffer_size: int
     teach_gamma: float
@@ -460,7 +460,9 @@ class CAIR(FeedbackCollector, SAC):
         """
         custom_objects = dict(custom_objects or {})
         blend = pop_blend_settings(custom_objects, kwargs)  # checked before anything is loaded
-        model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
+        with warnings.catch_warnings():  # a model saved before 0.2 names Teach's schedule by the module's old path
+            warnings.filterwarnings("ignore", message="sb3_cair.cair.teach is renamed", category=DeprecationWarning)
+            model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
         migrate_saved_state(model, blend)
         model._sync_blend_settings()
         return model

@@ -11,6 +11,7 @@ reward, not the teacher's. Observations are still normalized as for the Env lear
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -36,23 +37,38 @@ class DictFeedbackReplayBuffer(DictReplayBuffer):
 
 
 @dataclass
-class CAIRReplayBuffers:
+class FeedbackLearnerBuffers:
     """
     What ``save_replay_buffer`` of a feedback learner (:class:`~sb3_cair.common.collect.FeedbackCollector`: CAIR,
     DQN-TAMER, Deep TAMER) writes: the reward learner's buffer, the feedback buffer and the recent transitions that
-    delayed feedback may still be credited to, so a resumed run loses nothing. (The name and the ``teach`` field
-    are CAIR's, kept so that older files load.)
+    delayed feedback may still be credited to, so a resumed run loses nothing. Files written before 0.2 hold a
+    ``CAIRReplayBuffers`` with the feedback buffer as ``teach``: they load as this class.
 
     :param env: the reward learner's buffer (every transition, environment reward)
-    :param teach: the feedback buffer (transitions that received feedback): CAIR's Teach buffer, DQN-TAMER's H buffer
+    :param feedback: the feedback buffer (transitions that received feedback): CAIR's Teach buffer, DQN-TAMER's H buffer
     :param recent: per environment, the most recent transitions (oldest first)
     :param algo: the class that wrote the file (``None`` in files written before it was recorded)
     :param feedback_buffer_name: the writer's attribute for the feedback buffer (``"teach_buffer"``, ``"h_buffer"``)
     """
 
     env: ReplayBuffer
-    teach: ReplayBuffer
+    feedback: ReplayBuffer
     recent: list[list[Any]] = field(default_factory=list)
     format_version: int = 1
     algo: str | None = None
     feedback_buffer_name: str | None = None
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        if "teach" in state:  # (a file written before 0.2)
+            state["feedback"] = state.pop("teach")
+        self.__dict__.update(state)
+
+    @property
+    def teach(self) -> ReplayBuffer:
+        """Deprecated name of :attr:`feedback` (it holds DQN-TAMER's H buffer too); goes in the next release."""
+        warnings.warn("FeedbackLearnerBuffers.teach is renamed feedback.", DeprecationWarning, stacklevel=2)
+        return self.feedback
+
+
+#: The name files written before 0.2 pickled the class under (they load through it); goes in a later release.
+CAIRReplayBuffers = FeedbackLearnerBuffers

@@ -32,7 +32,7 @@ from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
-from sb3_cair.common.buffers import CAIRReplayBuffers
+from sb3_cair.common.buffers import FeedbackLearnerBuffers
 from sb3_cair.common.feedback import (
     missing_feedback_error,
     steps_ago_key,
@@ -337,8 +337,8 @@ class FeedbackCollector(abc.ABC):
         """
         assert self.replay_buffer is not None, "The replay buffer is not defined"
         recent = [list(r) for r in self._recent]
-        buffers = CAIRReplayBuffers(self.replay_buffer, getattr(self, self.feedback_buffer_name), recent,
-                                    algo=self._algo_name, feedback_buffer_name=self.feedback_buffer_name)  # fmt: skip
+        buffers = FeedbackLearnerBuffers(self.replay_buffer, getattr(self, self.feedback_buffer_name), recent,
+                                        algo=self._algo_name, feedback_buffer_name=self.feedback_buffer_name)  # fmt: skip
         save_to_pkl(path, buffers, self.verbose)
 
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
@@ -360,14 +360,14 @@ class FeedbackCollector(abc.ABC):
                 f"Give a file written by {name}.save_replay_buffer (or by SB3's save_replay_buffer)."
             ) from None
         feedback_buffer = getattr(self, self.feedback_buffer_name)
-        if isinstance(loaded, CAIRReplayBuffers):
+        if isinstance(loaded, FeedbackLearnerBuffers):
             written_for = getattr(loaded, "feedback_buffer_name", None)  # (None in older files: the kind check below)
             if written_for is not None and written_for != self.feedback_buffer_name:
                 raise ValueError(
                     f"{path} holds {loaded.algo}'s buffers (its feedback buffer is its {written_for!r}), not {name}'s: "
                     f"give a file written by {name}.save_replay_buffer."
                 )
-            env_buffer, feedback_buffer, recent = loaded.env, loaded.teach, loaded.recent
+            env_buffer, feedback_buffer, recent = loaded.env, loaded.feedback, loaded.recent
         elif isinstance(loaded, ReplayBuffer):
             warnings.warn(
                 f"{path} holds a single SB3 replay buffer, not {name}'s pair of buffers: it is loaded as the "
