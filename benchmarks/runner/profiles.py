@@ -186,6 +186,33 @@ ENV_LEARNING_ROWS = [
     Row("rpmb", "sac-small", "sac", "RobotPushMultiReach-v0", "sac", (f"policy_kwargs:{SMALL}",)),
     *[Row("rpmb", f"cair-push-small-{name}", "cair", "RobotPushMultiReach-v0", "cair", params)
       for name, params in ENV_LEARNING_MECHANISMS.items()],
+    # BipedalWalker-v3 with the shipped entry's networks (400x300: the walk is the signal there, and Env's critic left
+    # its range by 35,000 steps on seed 6 at that size); the base row is rerun so that its evaluations read Env and
+    # Teach alone. LayerNorm through the entry's policy_kwargs, kept otherwise.
+    *[Row("bw", f"cair-seeable-{name}", "cair", "BipedalWalker-v3", "cair", params)
+      for name, params in {
+          "el": (),
+          "ln": ("policy_kwargs:dict(net_arch=[400, 300], critic_layer_norm=True)",),
+          "ibrl": ("teach_proposal_target:True",),
+          "jsrl": ("env_episode_share:0.25",),
+      }.items()],
+]  # fmt: skip
+
+
+# The learnability ladder of reading B (issue 50): SAC (the same networks as the env-learning ablation's SAC) on a
+# dense shaped reward, and on each paper teacher's signal as its reward (sb3_cair.envs.rewards), beside SAC on the
+# task's reward (sac-small) and CAIR (the env-learning rows): is the task learnable by this SAC at this budget, and how
+# much of it does each teacher's signal carry for a learner that chooses its own actions?
+def _sac_with(*wrappers: str) -> tuple[str, ...]:
+    return (f"policy_kwargs:{SMALL}", f"env_wrapper:{list(wrappers)!r}")
+
+
+LADDER_ROWS = [
+    Row("rpmb", "sac-small-dense", "sac", "RobotPushMultiReach-v0", "sac",
+        _sac_with("sb3_cair.envs.rewards.DenseShapedReward")),
+    *[Row("rpmb", f"sac-small-{name}-signal", "sac", "RobotPushMultiReach-v0", "sac",
+          _sac_with(f"sb3_cair.teachers.{teacher}", "sb3_cair.envs.rewards.FeedbackAsReward"))
+      for name, teacher in (("push", "PushTeacher"), ("pg", "PushGoalTeacher"), ("goalpush", "GoalPushTeacher"))],
 ]  # fmt: skip
 
 STOPS = ("cair-push-stops", "cair-push-stops-engagement", "cair-seeable-stops", "cair-seeable-stops-engagement")
@@ -375,6 +402,25 @@ PROFILES: dict[str, dict] = {
         "params": [],
         "folder": "env_learning",
     },
+    # The learnability ladder (issue 50) at the env-learning ablation's budget, in its folder beside sac-small and the
+    # CAIR rows. Not run yet: about 12 min a cell here, two at a time.
+    "ladder": {
+        "seeds": [0, 1, 2],
+        "rows": [f"{r.task}/{r.name}" for r in LADDER_ROWS],
+        "budgets": {"rpmb": Budget(50_000, 2_500, 10, 10_000)},
+        "params": [],
+        "folder": "env_learning",
+    },
+    # The same on BipedalWalker-v3 at 50,000 steps (CAIR walks by 40,000 on every tuning seed): the shipped entry
+    # ("el": rerun with the per-learner evaluations), each mechanism alone, and the zoo's SAC; into the same folder.
+    # Not run yet: about 25 min a CAIR cell here (estimate).
+    "env-learning-bw": {
+        "seeds": [0, 1, 2],
+        "rows": ["bw/sac", *[f"bw/cair-seeable-{name}" for name in ("el", "ln", "ibrl", "jsrl")]],
+        "budgets": {"bw": Budget(50_000, 2_500, 5, 10_000)},
+        "params": [],
+        "folder": "env_learning",
+    },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
         "seeds": [0, 1, 2, 3, 4, 5, 9, 10, 11, 12],  # ten, without the confirmation's reserved 6-8
@@ -396,5 +442,5 @@ RESERVED_SEEDS = {
 KNOWN_ROWS = {
     f"{r.task}/{r.name}": r
     for r in [*ROWS, *PAPER_ROWS, *ABLATION_ROWS, *NOISE_ROWS, *TAMER_ROWS, *READING_B_ROWS, *READING_B_TAMER_ROWS,
-              *HANDOVER_ROWS, *ENV_LEARNING_ROWS, GOALPUSH_A_ROW]
+              *HANDOVER_ROWS, *ENV_LEARNING_ROWS, *LADDER_ROWS, GOALPUSH_A_ROW]
 }  # fmt: skip
