@@ -24,6 +24,7 @@ import datetime
 import json
 import math
 import os
+import signal
 import sys
 from pathlib import Path
 from typing import Any
@@ -258,6 +259,45 @@ def history_from_session(session: Any) -> dict[str, list]:
     return {"presses": presses, "holds": holds, "controls": controls}
 
 
+class StopSignals:
+    """
+    Within this context, SIGTERM and SIGHUP (a closed terminal, a logout, a cluster's pre-emption) end the session as
+    Ctrl-C does: a ``KeyboardInterrupt`` in the main thread, so that the model, the session and the summary are saved.
+    ``received`` names the signal that ended it. The handlers before are put back on exit.
+    """
+
+    SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+    def __init__(self) -> None:
+        self.received: str | None = None
+        self._before: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        if self.received is None:  # (a second signal while saving is left to the first's KeyboardInterrupt)
+            self.received = signal.Signals(signum).name
+            raise KeyboardInterrupt(self.received)
+
+    def __enter__(self) -> StopSignals:
+        for signum in self.SIGNALS:
+            self._before[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for signum, handler in self._before.items():
+            signal.signal(signum, handler)
+
+
+def finite_or_none(value: Any) -> Any:
+    """``value`` with every NaN or infinite float (at any depth of dicts and lists) as None: JSON has no NaN."""
+    if isinstance(value, dict):
+        return {k: finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_or_none(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 def main(argv: list[str] | None = None) -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering, before MuJoCo is imported
     args = parse_args(argv)
@@ -329,11 +369,13 @@ def main(argv: list[str] | None = None) -> None:
     url = server.start()
     print(f"Teach at {url}  (keys: k / up = good, j / down = bad, t = toggle mode, c = clear, space = pause)", flush=True)
     print(f"Saving to {run_dir} on exit (Ctrl-C stops early).", flush=True)
-    interrupted = False
+    interrupted: str | None = None
+    ending = StopSignals()
     try:
-        (learner or model).learn(n_timesteps, callback=Track())
+        with ending:
+            (learner or model).learn(n_timesteps, callback=Track())
     except KeyboardInterrupt:
-        interrupted = True
+        interrupted = ending.received or "SIGINT"
     finally:
         source.close()
         server.stop()
@@ -344,7 +386,8 @@ def main(argv: list[str] | None = None) -> None:
             "env_id": args.env,
             "algo": args.algo,
             "steps": int(model.num_timesteps),
-            "interrupted": interrupted,
+            "interrupted": interrupted is not None,
+            "ended_by": interrupted or "the run's -n steps",
             "presses": recorder.presses,
             "presses_about_no_transition": recorder.dropped_presses,
             "feedback_steps": int(sum(v != 0 for v in history["feedback"])),
@@ -364,7 +407,8 @@ def main(argv: list[str] | None = None) -> None:
             "learning_starts": starts,
             "files": ["model.zip", "session.jsonl", "summary.png"],
         }
-        (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+        summary = finite_or_none(summary)
+        (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
         if history["step"]:
             session = load_session(run_dir / "session.jsonl")
             summary_figure({**history, **history_from_session(session)}, run_dir / "summary.png")

@@ -542,3 +542,37 @@ def test_record_video_writes_a_video_of_a_trained_agent(tmp_path):
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
     (video,) = (tmp_path / "videos").glob("*.mp4")
     assert video.stat().st_size > 5000
+
+
+def _strict_json(text: str) -> dict:
+    def refuse(constant: str) -> None:
+        raise ValueError(f"{constant} is not JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.mark.expensive
+@pytest.mark.parametrize("env_id, signal_name", [("RobotPushMulti-v0", "SIGTERM"), ("BipedalWalker-v3", "SIGHUP")])
+def test_a_session_killed_by_sigterm_or_sighup_saves_model_session_and_summary(tmp_path, env_id, signal_name):
+    import signal
+    import subprocess
+    import sys
+
+    args = [sys.executable, "-m", "sb3_cair.teach", "--env", env_id, "-n", "100000", "--steps-per-second", "30",
+            "--port", "0", "--seed", "1", "--out", str(tmp_path), "-params", "learning_starts:50", "batch_size:32",
+            "policy_kwargs:dict(net_arch=[16, 16])"]  # fmt: skip
+    process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert process.stdout is not None
+    first = process.stdout.readline()
+    assert first.startswith("Teach at http://127.0.0.1:"), first
+    time.sleep(6)  # past learning_starts at 30 steps/s
+    process.send_signal(getattr(signal, signal_name))
+    output = process.communicate(timeout=120)[0]
+    assert process.returncode == 0, output
+    (run_dir,) = tmp_path.iterdir()
+    summary = _strict_json((run_dir / "summary.json").read_text())  # no NaN (BipedalWalker-v3 has no success)
+    assert summary["interrupted"] and summary["ended_by"] == signal_name and summary["steps"] > 50, summary
+    model = CAIR.load(run_dir / "model")
+    assert model.num_timesteps == summary["steps"]
+    assert len(load_session(run_dir / "session.jsonl").steps) >= summary["steps"] - 1
+    assert (run_dir / "summary.png").stat().st_size > 1000
