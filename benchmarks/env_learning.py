@@ -17,6 +17,7 @@ SAC's largest on the same seed. Values are per seed, then the mean over seeds.
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 import numpy as np
@@ -51,10 +52,21 @@ def flags(task: str, run: Run, sac: Run | None) -> list[str]:
     teach_q = run.readings.get("teach_q_mean")
     if teach_q is not None and np.nanmax(np.abs(teach_q)) > 110:
         found.append(f"Teach critic {np.nanmin(teach_q):+,.0f} to {np.nanmax(teach_q):+,.0f}")
-    ent, sac_ent = run.readings.get("ent_coef"), sac.readings.get("ent_coef") if sac is not None else None
-    if ent is not None and sac_ent is not None and np.nanmax(ent) > 10 * np.nanmax(sac_ent):
-        found.append(f"entropy coefficient {np.nanmax(ent) / np.nanmax(sac_ent):.0f}x SAC's")
+    ratio = entropy_ratio(run, sac)
+    if ratio is not None and ratio > 10:
+        found.append(f"entropy coefficient {ratio:.0f}x SAC's")
     return found
+
+
+def entropy_ratio(run: Run, sac: Run | None) -> float | None:
+    """The largest ratio of Env's entropy coefficient to SAC's at the same evaluation, from a quarter of the budget
+    (both start at 1 and fall over the first evaluations); None without both readings."""
+    ent, sac_ent = run.readings.get("ent_coef"), sac.readings.get("ent_coef") if sac is not None else None
+    if ent is None or sac_ent is None:
+        return None
+    n = min(len(ent), len(sac_ent))
+    late = slice(n // 4, n)
+    return float(np.nanmax(ent[:n][late] / sac_ent[:n][late]))
 
 
 def _fmt(values: list[float], digits: int) -> str:
@@ -86,23 +98,33 @@ def row_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[str]
 
 def critic_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[str]:
     sac_by_seed = {r.seed: r for r in rows.get(sac_name, [])}
-    lines = ["| row | seed | Env critic, min to max | at the end | Env entropy coef., max | Teach critic, min to max "
-             "| out of range |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = ["| row | seed | Env critic, min to max | at the end | Env entropy coef. at the end (largest ratio to SAC's) "
+             "| Teach critic, min to max | out of range |", "|---|---|---|---|---|---|---|"]  # fmt: skip
     for name in sorted(rows, key=lambda n: (n != sac_name, n)):
         for run in sorted(rows[name], key=lambda r: r.seed):
             q, ent, tq = (run.readings.get(k) for k in ("q_mean", "ent_coef", "teach_q_mean"))
             if q is None:
                 continue
             teach = f"{np.nanmin(tq):+,.1f} to {np.nanmax(tq):+,.1f}" if tq is not None else "-"
-            found = "-" if name == sac_name else "; ".join(flags(task, run, sac_by_seed.get(run.seed))) or "none"
-            lines.append(
-                f"| {name} | {run.seed} | {np.nanmin(q):+,.1f} to {np.nanmax(q):+,.1f} | {q[-1]:+,.1f} | "
-                f"{np.nanmax(ent):.3f} | {teach} | {found} |"
-                if ent is not None
-                else f"| {name} | {run.seed} | {np.nanmin(q):+,.1f} to {np.nanmax(q):+,.1f} | {q[-1]:+,.1f} | - | "
-                f"{teach} | {found} |"
-            )
+            sac = sac_by_seed.get(run.seed)
+            found = "-" if name == sac_name else "; ".join(flags(task, run, sac)) or "none"
+            ratio = entropy_ratio(run, sac) if name != sac_name else None
+            entropy = "-" if ent is None else f"{ent[-1]:.3f}" + (f" ({ratio:.1f}x)" if ratio is not None else "")
+            lines.append(f"| {name} | {run.seed} | {np.nanmin(q):+,.1f} to {np.nanmax(q):+,.1f} | {q[-1]:+,.1f} | "
+                         f"{entropy} | {teach} | {found} |")  # fmt: skip
     return lines
+
+
+FLOOR = Path(__file__).resolve().parent / "results" / "random_floor.json"
+
+
+def random_floor(task: str) -> float | None:
+    """The random policy's success on the env-learning profile's evaluation resets (``random_floor.py``), if measured."""
+    if task not in RPM_TASKS or not FLOOR.exists():
+        return None
+    floors = json.loads(FLOOR.read_text())["floors"]
+    found = floors.get(f"env-learning, reading {RPM_TASKS[task]}")
+    return None if found is None else float(found["success_rate"])
 
 
 def plot(task: str, rows: dict[str, list[Run]], sac_name: str, out: Path) -> str:
@@ -126,6 +148,9 @@ def plot(task: str, rows: dict[str, list[Run]], sac_name: str, out: Path) -> str
         if sac:
             m = min(n, *(len(r.steps) for r in sac))
             ax.plot(steps[:m], np.mean([r.values[:m] for r in sac], axis=0), "k--", label="SAC")
+        floor = random_floor(task)
+        if floor is not None:
+            ax.axhline(floor, color="grey", lw=1, ls=":", label="random policy")
         ax.set_title(name, fontsize=9)
         ax.set_ylabel(METRIC[task][0] if column == 0 else "")
         for run in runs:
