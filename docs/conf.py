@@ -33,3 +33,6 @@ autodoc_typehints = "description"
 suppress_warnings = ["ref.ref", "myst.xref_missing"]
 nitpicky = False
 autodoc_inherit_docstrings = False  # Gymnasium and SB3 docstrings are not written for this reST
+copyright = "2026, sb3-cair contributors"
+html_static_path = ["_static"]
+html_css_files = ["tables.css"]
