@@ -76,6 +76,9 @@ class CAIR(FeedbackCollector, SAC):
     the authors' research code: learning rate 1e-3, gamma 0.99, a fixed entropy coefficient of 0.1 (their
     entropy weight 1 with reward scale 10), a buffer of 100_000 transitions.
 
+    Options marked "lost" below lost in the benchmarks (the documentation's "What was tried"): no shipped entry uses
+    them, and they leave the constructor with the choice of issue 49 (Env learning from the blend's data).
+
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy or a CAIRPolicy subclass)
     :param env: The environment to learn from (if registered in Gym, can be str). Its step ``info`` must carry
         the teacher's feedback: wrap it with a teacher from :mod:`sb3_cair.teachers`.
@@ -103,19 +106,13 @@ class CAIR(FeedbackCollector, SAC):
     :param trust: how the trust is measured: ``"kl"`` (the paper's KL divergence, default),
         ``"reference"`` (the authors' code, which divides by sigma instead of sigma^2) or ``"squashed"`` (the gap
         between the squashed means); see ``cair_blend``
-    :param trust_filter: ``None`` (the paper's blend, default), ``"q"``: follow Teach in a state only where Env's
-        critic rates Teach's action at least as high as Env's own (a Q-filter), or ``"soft_q"``: scale the trust
-        by how surely Env's twin critics rate Teach's action below Env's own; see ``CAIRPolicy``
-    :param engagement_window: ``None`` (the paper's, default) or a number of steps ``w``: the trust follows the
-        teacher's engagement (not in the paper; :class:`~sb3_cair.cair.trust_factors.EngagementTrust`), so that a teacher
-        who stops gives control back to Env within about ``w`` steps, while one who keeps their pace keeps it
-    :param consistency_prior: ``None`` (the paper's, default) or a number ``n0 > 0``: ``kappa`` is scaled by
-        ``max(0, 2C - 1)``, with ``C`` Policy Shaping's consistency of the teacher with Env's critic, starting at 1
-        with ``n0`` virtual agreeing transitions (not in the paper; :class:`~sb3_cair.cair.trust_factors.TeacherConsistency`)
-    :param env_bc_coef: weight of a term (not in the paper; 0, the default, turns it off) that keeps Env's
-        deterministic action near the actions of its buffer (the blend's, mostly Teach's), on the scale of SAC's
-        actor loss as in TD3+BC: Env learns from transitions its own actor did not choose, where its critic can
-        extrapolate to its actor's actions and diverge; see :func:`~sb3_cair.cair.teach_update.train_towards_taken`
+    :param trust_filter: ``None`` (default), ``"q"`` or ``"soft_q"``: a filter on the trust by Env's critic (lost)
+    :param engagement_window: ``None`` (default) or ``w`` steps: the trust follows the teacher's engagement (lost;
+        :class:`~sb3_cair.cair.trust_factors.EngagementTrust`)
+    :param consistency_prior: ``None`` (default) or ``n0 > 0``: the trust scaled by the teacher's consistency with Env
+        (lost; :class:`~sb3_cair.cair.trust_factors.TeacherConsistency`)
+    :param env_bc_coef: 0 (default, off) or the weight of TD3+BC's term on Env's actor (lost;
+        :func:`~sb3_cair.cair.teach_update.train_towards_taken`)
     :param teach_proposal_target: ``False`` (SAC's target, the paper's, default) or ``True``: Env's TD target
         bootstraps from the better, under Env's target critic, of Env's and Teach's actions at the next state (IBRL's
         target; not in the paper), so that Env's critic learns the value of following Teach where Teach is better;
@@ -132,12 +129,10 @@ class CAIR(FeedbackCollector, SAC):
     :param teach_bc_coef: weight of a term (not in the paper; 0, the default, turns it off) that pulls Teach's
         deterministic action towards the actions the teacher approved, on the scale of SAC's actor loss as in TD3+BC
         (its alpha 2.5 is ``teach_bc_coef`` 0.4); see :func:`~sb3_cair.cair.teach_update.train_towards_approved`
-    :param teach_bc_actions: which actions of Teach's buffer ``teach_bc_coef`` pulls towards: ``"approved"``
-        (default: those with feedback +1) or ``"taken"`` (all of them, the blend's, whatever the feedback: TD3+BC's
-        term for Teach, which learns from actions the blend took rather than its own, as ``env_bc_coef`` for Env)
-    :param teach_cql_coef: weight of a conservative term on Teach's critic (not in the paper; 0, the default, turns
-        it off): CQL's push-down of its actor's actions against the actions the blend took, so that Teach's critic
-        does not over-rate actions its data do not cover; see :func:`~sb3_cair.cair.teach_update.train_teach_conservative`
+    :param teach_bc_actions: ``"approved"`` (default) or ``"taken"`` (lost): the actions ``teach_bc_coef`` pulls Teach
+        towards, those the teacher approved or all those the blend took
+    :param teach_cql_coef: 0 (default, off) or the weight of CQL's term on Teach's critic (lost;
+        :func:`~sb3_cair.cair.teach_update.train_teach_conservative`)
     :param teach_updates_per_feedback: ``None`` (default, the paper's): Teach does as many gradient steps as
         Env. A number ``r > 0``: ``r`` gradient steps per feedback transition stored since its last update, so
         that a teacher who speaks on a tenth of the steps costs a tenth of Teach's updates
