@@ -152,3 +152,44 @@ def test_each_evaluation_reads_the_blend_env_alone_and_teach_alone_on_the_same_e
     # with no trust the blend is Env's actor: its evaluation is Env's alone, episode for episode (same resets)
     no_trust = evaluated(tmp_path / "kappa0", kappa=0.0)
     np.testing.assert_array_equal(no_trust["results"], no_trust["env_results"])
+
+
+def _report_module():
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import env_learning
+    import runs
+
+    return env_learning, runs
+
+
+def _run(runs, row, q, ent, alone=None, task="rpmb"):
+    steps = np.arange(1, len(q) + 1) * 2500
+    values = np.full(len(q), 0.3)
+    return runs.Run(task, row, 0, steps, values, values, steps / 40.0, 100.0, ["python"], "x", "now", int(steps[-1]),
+                    readings={"q_mean": np.asarray(q, float), "ent_coef": np.asarray(ent, float)},
+                    alone=alone or {})  # fmt: skip
+
+
+def test_the_report_flags_a_critic_out_of_its_range_and_a_runaway_entropy_coefficient():
+    report, runs = _report_module()
+    sac = _run(runs, "sac-small", [-3, -20, -40, -60], [0.2, 0.02, 0.02, 0.02])
+    fine = _run(runs, "cair", [-3, -25, -50, -80], [0.2, 0.03, 0.03, 0.04])
+    diverged = _run(runs, "cair", [-3, -25, 40, 900], [0.2, 0.03, 0.5, 3.0])
+    assert report.flags("rpmb", fine, sac) == []
+    found = report.flags("rpmb", diverged, sac)
+    assert len(found) == 2 and "Env critic -25 to +900" in found[0] and "150x SAC's" in found[1]
+    # BipedalWalker-v3 has no bound from its rewards: three times SAC's range on the same seed
+    walker_sac = _run(runs, "sac", [-10, 5, 20, 30], [0.2, 0.1, 0.1, 0.1], task="bw")
+    assert report.flags("bw", _run(runs, "cair", [-10, 20, 60, 80], [0.2, 0.1, 0.1, 0.1], task="bw"), walker_sac) == []
+    assert report.flags("bw", _run(runs, "cair", [-10, 20, 60, 95], [0.2, 0.1, 0.1, 0.1], task="bw"), walker_sac)
+
+
+def test_a_level_of_three_evaluations_is_not_met_by_one_lucky_evaluation():
+    _, runs = _report_module()
+    run = _run(runs, "cair", [-1] * 6, [0.1] * 6)
+    run.values = np.array([0.1, 0.6, 0.1, 0.4, 0.5, 0.6])
+    np.testing.assert_allclose(runs.level(run.values), [0.8 / 3, 1.1 / 3, 1.0 / 3, 0.5])
+    assert runs.first_level(run, 0.5) == int(run.steps[5]) and runs.first_level(run, 0.6) is None
