@@ -3,7 +3,8 @@ The report of a profile folder on Env's learning from the blend's data (issue 49
 Env's actor alone and Teach's actor alone reach at each evaluation, and whether each learner's critic stayed in the
 range its rewards allow; SAC beside, on the same seeds.
 
-    python benchmarks/env_learning.py benchmarks/results/env_learning --out benchmarks/results/env_learning/report.md
+    python benchmarks/env_learning.py benchmarks/results/env_learning --out docs/results/env_learning_report.md
+    python benchmarks/env_learning.py benchmarks/results/env_learning --inside benchmarks/results/env_learning/inside.json
 
 Success (Robot Push Multi) or return (BipedalWalker-v3) of each policy is the mean over the run's evaluations and the
 mean of its last three ("at the end"); "best level" is the best mean of three consecutive evaluations (a level one
@@ -209,12 +210,63 @@ def report(results: Path, out: Path, sac_name: str = "sac-small") -> str:
     return "\n".join(lines)
 
 
+def inside(cell: Path, steps: int = 300, seed: int = 123) -> dict:
+    """
+    What a finished CAIR cell's final model does inside, on the states its blend visits acting deterministically
+    (``steps`` steps from a reset seeded with ``seed``): the size of each actor's pre-squash mean (``|mu| > 2`` is
+    deep in tanh's flat region), Env's std, Env's critic's value of Env's and of Teach's deterministic action and the
+    share of states where it rates Teach's higher, Env's log-probability and entropy coefficient.
+    """
+    import torch as th
+    from diagnose import find_run, make_env
+
+    from sb3_cair import CAIR
+
+    model_path, env_id, hyperparams = find_run(cell)  # (the final model, as diagnose.py reads a cell)
+    env = make_env(env_id, hyperparams)
+    model = CAIR.load(model_path, env=env, buffer_size=1, teach_buffer_size=1)
+    states, (obs, _) = [], env.reset(seed=seed)
+    for _ in range(steps):
+        action, _ = model.predict(obs, deterministic=True)
+        states.append(obs)
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            obs, _ = env.reset()
+    batch = th.as_tensor(np.array(states))
+    with th.no_grad():
+        mean_env, log_std, _ = model.actor.get_action_dist_params(batch)
+        mean_teach, _, _ = model.teach_actor.get_action_dist_params(batch)
+        q_env = th.min(*model.critic(batch, th.tanh(mean_env)))
+        q_teach = th.min(*model.critic(batch, th.tanh(mean_teach)))
+        _, log_prob = model.actor.action_log_prob(batch)
+    return {
+        "env_mean_abs": float(mean_env.abs().mean()), "env_mean_saturated": float((mean_env.abs() > 2).float().mean()),
+        "teach_mean_abs": float(mean_teach.abs().mean()), "env_std": float(log_std.exp().mean()),
+        "q_env_action": float(q_env.mean()), "q_teach_action": float(q_teach.mean()),
+        "share_teach_rated_higher": float((q_teach > q_env).float().mean()), "env_log_prob": float(log_prob.mean()),
+        "env_ent_coef": float(th.exp(model.log_ent_coef.detach()).mean()) if model.log_ent_coef is not None else None,
+    }  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", type=Path, help="a profile's folder (e.g. benchmarks/results/env_learning)")
     parser.add_argument("--out", type=Path, help="the report's path (default: report.md in the folder)")
     parser.add_argument("--sac", default="sac-small", help="the SAC row the CAIR rows are compared with")
+    parser.add_argument("--inside", type=Path, metavar="JSON", help="instead: each done CAIR cell's model inside")
     args = parser.parse_args(argv)
+    if args.inside is not None:
+        import torch as th
+
+        th.set_num_threads(1)
+        done = [c.parent for c in args.results.glob("*/cair-*/seed_*/cell.json") if '"done"' in c.read_text()]
+        cells = sorted(cell for cell in done if list(cell.glob("logs/cair/*/*.zip")))  # (models stay on their machine)
+        found = {str(cell.relative_to(args.results)): inside(cell) for cell in cells}
+        command = f"python benchmarks/env_learning.py {args.results} --inside {args.inside}"
+        args.inside.write_text(json.dumps({"command": command, "cells": found}, indent=1) + "\n")
+        for name, values in found.items():
+            print(name, {k: round(v, 3) if isinstance(v, float) else v for k, v in values.items()})
+        return 0
     out = args.out or args.results / "report.md"
     out.write_text(report(args.results, out, args.sac) + "\n")
     print(f"wrote {out}")
