@@ -78,6 +78,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--listen-anywhere", action="store_true", help="allow a non-loopback --host (needs the token)")
     parser.add_argument("--allowed-host", action="append", default=None, metavar="NAME",
                         help="a name the page is reached by (Host header; default: loopback, or this machine's)")  # fmt: skip
+    parser.add_argument(
+        "--single-teacher",
+        action="store_true",
+        help="one page teaches (the first opened; a reload of it teaches again); the others watch",
+    )
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--learner", choices=("thread", "inline"), default="thread",
                         help="thread: gradient updates beside the stepping, so the robot keeps its pace (default); "
@@ -365,7 +370,8 @@ def main(argv: list[str] | None = None) -> None:
             return not source.closed
 
     server = TeachingServer(source, host=args.host, port=args.port, allow_remote=args.listen_anywhere,
-                            task=task_line(args.env), allowed_hosts=args.allowed_host)  # fmt: skip
+                            task=task_line(args.env), allowed_hosts=args.allowed_host,
+                            single_teacher=args.single_teacher, saved_to=str(run_dir))  # fmt: skip
     url = server.start()
     print(f"Teach at {url}  (keys: k / up = good, j / down = bad, t = toggle mode, c = clear, space = pause)", flush=True)
     print(f"Saving to {run_dir} on exit (Ctrl-C stops early).", flush=True)

@@ -241,3 +241,50 @@ def test_the_page_follows_the_server_survives_reloads_and_drops_and_other_pages_
     controls = [(c["control"], c["value"]) for c in session.controls]
     assert controls == [("mode", "toggle"), ("mode", "press"), ("pace", 17.0), ("pause", None), ("resume", None),
                         ("pace", 12.0), ("stop_teaching", None)]  # fmt: skip
+
+
+@pytest.mark.expensive
+def test_a_second_page_is_shown_as_connected_and_with_one_teacher_only_watches_and_caps_lock_keeps_the_keys(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    source = FeedbackSource(steps_per_second=20)
+    recorder = SessionRecorder(tmp_path / "session.jsonl", clock_start=source.clock(), env_id="Ticker")
+    env = HumanTeacher(Ticker(), source, recorder=recorder)
+    server = TeachingServer(source, single_teacher=True, saved_to="teach_runs/Ticker_now")
+    url = server.start()
+    worker, stop = start_stepping(env, source)
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium_path(), args=["--no-sandbox"])
+            first = browser.new_context().new_page()  # two browsers, as two people with the printed address
+            first.goto(url)
+            first.wait_for_function("() => window.teachingPage.pages && window.teachingPage.frames > 2", timeout=20_000)
+            second = browser.new_context().new_page()
+            second.goto(url)
+            second.wait_for_function("() => window.teachingPage.pages && window.teachingPage.frames > 2", timeout=20_000)
+            first.wait_for_function("() => window.teachingPage.pages.open === 2")
+            assert first.inner_text("#pages") == "2 (this one teaches)"
+            assert second.inner_text("#pages") == "2 (another teaches)" and "watching" in second.inner_text("#banner")
+            assert second.is_disabled("#good") and second.is_disabled("#pause") and not first.is_disabled("#good")
+            second.keyboard.press("k")
+            second.wait_for_timeout(300)
+            for key in ("K", "J"):  # what the keys give with Caps Lock on
+                first.keyboard.press(key)
+                first.wait_for_timeout(300)
+            first.wait_for_function("() => window.teachingPage.sent() === 2")
+            assert second.evaluate("window.teachingPage.sent()") == 0
+            assert not any("this page watches" in why for why in server.rejected)  # the page did not even send
+            second.close()
+            first.wait_for_function("() => window.teachingPage.pages.open === 1")
+            assert first.inner_text("#pages") == "1"
+            source.close()
+            first.wait_for_function("() => document.getElementById('banner').textContent.includes('teach_runs/Ticker_now')")
+            browser.close()
+    finally:
+        stop.set()
+        worker.join(timeout=20)
+        server.stop()
+        env.close()
+        recorder.close()
+    presses = load_session(tmp_path / "session.jsonl").presses
+    assert [p["value"] for p in presses] == [1, -1] and len({p["client"] for p in presses}) == 1  # the first page's

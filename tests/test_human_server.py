@@ -252,3 +252,23 @@ def test_wait_for_update_wakes_on_a_frame_or_a_control_change():
     version = source.controls_version
     threading.Timer(0.05, source.pause).start()
     assert source.wait_for_update(0, version, timeout=5) is True and source.paused
+
+
+def test_with_a_single_teacher_the_other_pages_only_watch():
+    from sb3_cair.human import FeedbackSource
+    from sb3_cair.human.server import TeachingServer
+
+    source = FeedbackSource(steps_per_second=10)
+    server = TeachingServer(source, single_teacher=True)
+    server.clients |= {"a", "b"}
+    server.teacher = "a"
+    assert server.role("a") == "teach" and server.role("b") == "watch"
+    for message in ('{"type": "feedback", "value": 1}', '{"type": "pause"}', '{"type": "stop_teaching"}',
+                    '{"type": "pace", "steps_per_second": 5}'):  # fmt: skip
+        reply = server.handle(message, "b")
+        assert reply is not None and "this page watches" in reply["message"]
+    assert source.teaching and not source.paused and source.pace == 10
+    assert server.handle('{"type": "shown", "seq": 0}', "b") is None  # watching is not refused
+    assert server.handle('{"type": "feedback", "value": 1}', "a") is None
+    everyone = TeachingServer(FeedbackSource(steps_per_second=10))
+    assert everyone.role("anyone") == "teach" and everyone.handle('{"type": "pause"}', "b") is None

@@ -13,8 +13,11 @@ messages (JSON objects):
 
 A message that is not JSON, of an unknown type, too large or with a bad value is answered with
 ``{"type": "error", ...}``, logged and counted (:attr:`TeachingServer.rejected`); training never sees it, and the
-handler never raises. Several pages may be open at once (up to ``max_pages``): each gets every frame and each may
-teach (their signals are merged in arrival order, each tagged with its client). When the last page disconnects and
+handler never raises. Several pages may be open at once (up to ``max_pages``): each gets every frame, and each is told
+how many pages are open and whether it teaches (``{"type": "pages", "open": n, "role": "teach" | "watch"}``). By
+default each may teach (their signals are merged in arrival order, each tagged with its client); with
+``single_teacher=True`` only one page teaches, the first to connect while no page does (the others watch, and what
+they send to drive the session is refused): a reload of the teaching page teaches again. When the last page disconnects and
 none connects within ``hold_grace`` seconds (a reload), a held toggle value is cleared (nobody is watching any more).
 
 Only the person's own page can talk to the server, whatever the address it listens on:
@@ -110,7 +113,12 @@ class TeachingServer:
         machine's name when listening elsewhere)
     :param hold_grace: seconds after the last page closes before a held toggle value is cleared (a reloaded page
         finds it still held)
+    :param single_teacher: only one page at a time may teach (see the module docstring); False: every page may
+    :param saved_to: where the session is saved, told to the pages when the run has ended (``None``: not told)
     """
+
+    #: the messages that drive the session (refused from a page that watches)
+    DRIVING = frozenset({"feedback", "toggle", "mode", "pause", "resume", "pace", "stop_teaching"})
 
     def __init__(
         self,
@@ -124,6 +132,8 @@ class TeachingServer:
         max_message_bytes: int = 4096,
         allowed_hosts: list[str] | None = None,
         hold_grace: float = 2.0,
+        single_teacher: bool = False,
+        saved_to: str | None = None,
     ):
         check_remote(host, allow_remote)
         if token is not None and (not isinstance(token, str) or not token.isascii() or not token.strip()):
@@ -143,6 +153,9 @@ class TeachingServer:
         self.rejected: deque[str] = deque(maxlen=REJECTED_KEPT)  # why each of the latest rejections was rejected
         self.rejected_count = 0
         self.clients: set[str] = set()
+        self.single_teacher, self.saved_to = bool(single_teacher), saved_to
+        #: the page that teaches, with ``single_teacher`` (None: none does now)
+        self.teacher: str | None = None
         self._server: Any = None
         self._thread: threading.Thread | None = None
 
@@ -195,8 +208,10 @@ class TeachingServer:
                 await ws.close(code=1008)
                 return
             self.clients.add(client)
+            if self.single_teacher and self.teacher is None:
+                self.teacher = client
             logger.info("teaching page connected: %s (%d open)", client, len(self.clients))
-            sender = asyncio.create_task(self._send_updates(ws))
+            sender = asyncio.create_task(self._send_updates(ws, client))
             try:
                 while True:
                     message = await ws.receive()
@@ -210,6 +225,8 @@ class TeachingServer:
             finally:
                 sender.cancel()
                 self.clients.discard(client)
+                if self.teacher == client:
+                    self.teacher = None
                 logger.info("teaching page disconnected: %s (%d open)", client, len(self.clients))
                 if not self.clients and self.source.held != 0:
                     asyncio.get_running_loop().call_later(self.hold_grace, self._clear_if_nobody_watches)
@@ -258,15 +275,23 @@ class TeachingServer:
     def _controls_message(self) -> dict[str, Any]:
         return {"type": "controls", **self.source.controls(), "task": self.task}
 
-    async def _send_updates(self, ws: Any) -> None:
-        """The controls on connect and on each change, every new frame, and "ended" once the run is over."""
-        seq, version = -1, -1
+    def role(self, client: str) -> str:
+        """``"teach"`` if the page ``client`` may teach, else ``"watch"``."""
+        return "teach" if not self.single_teacher or self.teacher == client else "watch"
+
+    async def _send_updates(self, ws: Any, client: str = "") -> None:
+        """The controls on connect and on each change, the pages open, every new frame, and "ended" at the end."""
+        seq, version, pages = -1, -1, None
         while True:
             if self.source.controls_version != version:
                 version = self.source.controls_version
                 await ws.send_text(json.dumps(self._controls_message()))
+            if (len(self.clients), self.role(client)) != pages:
+                pages = (len(self.clients), self.role(client))
+                await ws.send_text(json.dumps({"type": "pages", "open": pages[0], "role": pages[1]}))
             if self.source.closed:
-                await ws.send_text(json.dumps({"type": "ended"}))
+                ended = {"type": "ended", **({"saved_to": self.saved_to} if self.saved_to is not None else {})}
+                await ws.send_text(json.dumps(ended))
                 await ws.close(code=1000)
                 return
             frame = self.source.latest()
@@ -296,6 +321,12 @@ class TeachingServer:
         if not isinstance(message, dict):
             return self._reject(f"message from {client} is not a JSON object: {text[:80]!r}")
         kind = message.get("type")
+        if isinstance(kind, str) and kind in self.DRIVING and self.role(client) != "teach":
+            return self._reject(f"message {str(kind)[:40]!r} from {client}: this page watches (another page teaches)")
+        return self._act(kind, message, client)
+
+    def _act(self, kind: Any, message: dict[str, Any], client: str) -> dict[str, Any] | None:
+        """Carry out one parsed message of a page that may send it; the reply (an error) or None."""
         try:
             if kind == "feedback":
                 self.source.press(message.get("value"), client)  # type: ignore[arg-type]
