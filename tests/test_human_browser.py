@@ -276,7 +276,10 @@ def test_a_second_page_is_shown_as_connected_and_with_one_teacher_only_watches_a
             assert not any("this page watches" in why for why in server.rejected)  # the page did not even send
             second.close()
             first.wait_for_function("() => window.teachingPage.pages.open === 1")
-            assert first.inner_text("#pages") == "1"
+            assert first.inner_text("#pages") == "1" and first.inner_text("#sent") == "2"
+            first.reload()  # the count is the server's: a reload shows what was taken, and the page teaches again
+            first.wait_for_function("() => window.teachingPage.pages && window.teachingPage.controls")
+            assert first.inner_text("#sent") == "2" and first.evaluate("window.teachingPage.pages.role") == "teach"
             source.close()
             first.wait_for_function("() => document.getElementById('banner').textContent.includes('teach_runs/Ticker_now')")
             browser.close()

@@ -103,6 +103,7 @@ class FeedbackSource:
         self._closed = False
         self._frame: Frame | None = None
         self._log: list[Press] = []  # every signal, for the session record (taken with take_log)
+        self._signals = 0  # every signal taken since the session began (all pages; the pages show it)
         self.frame_latencies: deque[float] = deque(maxlen=10_000)  # seconds from publish to shown on a page
 
     # ------------------------------------------------------------------ the person's side
@@ -121,6 +122,8 @@ class FeedbackSource:
                     )
                 self._presses.append(press)
                 self._log.append(press)
+                self._signals += 1
+                self._controls_changed()
         return press
 
     def toggle(self, value: int, client: str = "") -> Press:
@@ -129,10 +132,10 @@ class FeedbackSource:
         with self._lock:
             press = Press(self.clock(), value, "toggle", client)
             if self._teaching:
-                if value != self._held:
-                    self._controls_changed()
                 self._held = value
                 self._log.append(press)
+                self._signals += 1
+                self._controls_changed()
         return press
 
     def _controls_changed(self) -> None:
@@ -293,4 +296,5 @@ class FeedbackSource:
             "steps_per_second": self._pace,
             "paused": self.paused,
             "teaching": self._teaching,
+            "signals": self._signals,
         }
