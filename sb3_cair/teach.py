@@ -79,6 +79,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--allowed-host", action="append", default=None, metavar="NAME",
                         help="a name the page is reached by (Host header; default: loopback, or this machine's)")  # fmt: skip
     parser.add_argument(
+        "--start-now", action="store_true", help="step from launch (for scripts); by default the robot waits for the start"
+    )
+    parser.add_argument(
         "--single-teacher",
         action="store_true",
         help="one page teaches (the first opened; a reload of it teaches again); the others watch",
@@ -335,7 +338,7 @@ def main(argv: list[str] | None = None) -> None:
     run_dir = Path(args.out) / f"{args.env}_{stamp}"
     run_dir.mkdir(parents=True, exist_ok=False)
 
-    source = FeedbackSource(steps_per_second=args.steps_per_second)
+    source = FeedbackSource(steps_per_second=args.steps_per_second, wait_for_start=not args.start_now)
     recorder = SessionRecorder(run_dir / "session.jsonl", clock_start=source.clock(), env_id=args.env, algo=args.algo,
                                window=list(args.window), steps_per_second=args.steps_per_second, seed=args.seed,
                                learner=args.learner,
@@ -346,7 +349,8 @@ def main(argv: list[str] | None = None) -> None:
         trust = getattr(getattr(holder.get("model"), "policy", None), "last_trust", None)
         learner = holder.get("learner")
         ratio = learner.stats()["updates_per_step"] if learner is not None else None
-        return {"trust": None if trust is None else float(trust.mean()), "updates_per_step": ratio}
+        return {"trust": None if trust is None else float(trust.mean()), "updates_per_step": ratio,
+                "learning_starts": starts}  # fmt: skip
 
     env = HumanTeacher(task_env, source, window=tuple(args.window), recorder=recorder, status=status)
     model = ALGORITHMS[args.algo](policy, env, seed=args.seed, verbose=0, **params)
@@ -374,6 +378,8 @@ def main(argv: list[str] | None = None) -> None:
                             single_teacher=args.single_teacher, saved_to=str(run_dir))  # fmt: skip
     url = server.start()
     print(f"Teach at {url}  (keys: k / up = good, j / down = bad, t = toggle mode, c = clear, space = pause)", flush=True)
+    if not args.start_now:
+        print("The robot waits for you: open the page and press start (space).", flush=True)
     print(f"Saving to {run_dir} on exit (Ctrl-C stops early).", flush=True)
     interrupted: str | None = None
     ending = StopSignals()

@@ -441,6 +441,10 @@ def test_teach_command_trains_live_and_saves_model_session_and_summary(tmp_path)
     assert first.startswith("Teach at http://127.0.0.1:"), first
     url = first.split()[2]
     with _websocket_session(url) as ws:
+        status = _next_frame(ws)  # the robot waits for the person, showing its first frame
+        assert status["step"] == 0 and status["started"] is False and status["learning_starts"] == 50
+        time.sleep(1.0)
+        ws.send(json.dumps({"type": "start"}))
         while _next_frame(ws)["step"] < 20:  # frames (a status line, then the image) of the run
             pass
         for value in (1, -1):
@@ -457,6 +461,10 @@ def test_teach_command_trains_live_and_saves_model_session_and_summary(tmp_path)
     assert (run_dir / "model.zip").exists() and (run_dir / "summary.png").stat().st_size > 1000
     session = load_session(run_dir / "session.jsonl")
     assert len(session.steps) == 120 and [p["value"] for p in session.presses] == [1, -1]
+    (start,) = [c for c in session.controls if c["control"] == "start"]
+    assert (
+        start["step"] <= 1 and min(step["shown_at"] for step in session.steps.values()) >= start["time"]
+    )  # (taken at step 1)
     model = CAIR.load(run_dir / "model")
     assert model.num_timesteps == 120
 
@@ -559,8 +567,8 @@ def test_a_session_killed_by_sigterm_or_sighup_saves_model_session_and_summary(t
     import sys
 
     args = [sys.executable, "-m", "sb3_cair.teach", "--env", env_id, "-n", "100000", "--steps-per-second", "30",
-            "--port", "0", "--seed", "1", "--out", str(tmp_path), "-params", "learning_starts:50", "batch_size:32",
-            "policy_kwargs:dict(net_arch=[16, 16])"]  # fmt: skip
+            "--start-now", "--port", "0", "--seed", "1", "--out", str(tmp_path), "-params", "learning_starts:50",
+            "batch_size:32", "policy_kwargs:dict(net_arch=[16, 16])"]  # fmt: skip
     process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     assert process.stdout is not None
     first = process.stdout.readline()

@@ -244,10 +244,10 @@ def test_the_page_follows_the_server_survives_reloads_and_drops_and_other_pages_
 
 
 @pytest.mark.expensive
-def test_a_second_page_is_shown_as_connected_and_with_one_teacher_only_watches_and_caps_lock_keeps_the_keys(tmp_path):
+def test_the_robot_waits_for_the_start_a_second_page_only_watches_and_caps_lock_keeps_the_keys(tmp_path):
     from playwright.sync_api import sync_playwright
 
-    source = FeedbackSource(steps_per_second=20)
+    source = FeedbackSource(steps_per_second=20, wait_for_start=True)
     recorder = SessionRecorder(tmp_path / "session.jsonl", clock_start=source.clock(), env_id="Ticker")
     env = HumanTeacher(Ticker(), source, recorder=recorder)
     server = TeachingServer(source, single_teacher=True, saved_to="teach_runs/Ticker_now")
@@ -258,7 +258,14 @@ def test_a_second_page_is_shown_as_connected_and_with_one_teacher_only_watches_a
             browser = p.chromium.launch(executable_path=chromium_path(), args=["--no-sandbox"])
             first = browser.new_context().new_page()  # two browsers, as two people with the printed address
             first.goto(url)
+            # The robot waits for the person, showing its first frame, until they press start (space).
+            first.wait_for_function("() => window.teachingPage.frames >= 1 && window.teachingPage.controls", timeout=20_000)
+            first.wait_for_timeout(800)
+            assert first.inner_text("#step") == "0" and "waits for you" in first.inner_text("#banner")
+            assert first.inner_text("#pause").startswith("start") and env.transitions == 0
+            first.keyboard.press(" ")
             first.wait_for_function("() => window.teachingPage.pages && window.teachingPage.frames > 2", timeout=20_000)
+            assert source.started and not source.paused and env.transitions > 0
             second = browser.new_context().new_page()
             second.goto(url)
             second.wait_for_function("() => window.teachingPage.pages && window.teachingPage.frames > 2", timeout=20_000)

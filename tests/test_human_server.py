@@ -255,9 +255,6 @@ def test_wait_for_update_wakes_on_a_frame_or_a_control_change():
 
 
 def test_with_a_single_teacher_the_other_pages_only_watch():
-    from sb3_cair.human import FeedbackSource
-    from sb3_cair.human.server import TeachingServer
-
     source = FeedbackSource(steps_per_second=10)
     server = TeachingServer(source, single_teacher=True)
     server.clients |= {"a", "b"}
@@ -272,3 +269,20 @@ def test_with_a_single_teacher_the_other_pages_only_watch():
     assert server.handle('{"type": "feedback", "value": 1}', "a") is None
     everyone = TeachingServer(FeedbackSource(steps_per_second=10))
     assert everyone.role("anyone") == "teach" and everyone.handle('{"type": "pause"}', "b") is None
+
+
+def test_a_session_that_waits_for_its_start_shows_its_first_frame_and_steps_only_once_started():
+    source = FeedbackSource(steps_per_second=50, wait_for_start=True)
+    env = HumanTeacher(Ticker(), source)
+    assert not source.started and source.paused and source.controls()["started"] is False
+    env.reset(seed=0)  # does not wait: the page gets the first frame
+    assert source.latest() is not None and source.latest().status["step"] == 0
+    source.pause()
+    source.resume()  # neither starts it
+    assert not source.started and source.paused
+    stepped = threading.Event()
+    threading.Thread(target=lambda: (env.step(np.zeros(1, np.float32)), stepped.set()), daemon=True).start()
+    assert not stepped.wait(0.6)  # the first step waits
+    source.start("page")
+    assert stepped.wait(5) and source.started and not source.paused
+    assert FeedbackSource().started  # without wait_for_start it runs from the start

@@ -1,12 +1,13 @@
 """
 The teaching page and its server: a Starlette app (served by uvicorn in a background thread) with the page at ``/``
 and a websocket at ``/ws``. The websocket sends the session's controls (``{"type": "controls", "mode", "held",
-"paused", "steps_per_second", "teaching", "task"}``) on connect and whenever they change, every new frame (a JSON
-status line, then the JPEG bytes), and ``{"type": "ended"}`` when the run is over. It receives the person's
+"paused", "steps_per_second", "teaching", "signals", "started", "task"}``) on connect and whenever they change, every
+new frame (a JSON status line, then the JPEG bytes), and ``{"type": "ended"}`` when the run is over. It receives the person's
 messages (JSON objects):
 
 - ``{"type": "feedback", "value": 1 | -1}``: a press (in toggle mode it sets the held value);
 - ``{"type": "toggle", "value": 1 | -1 | 0}``: hold a value, or clear it (0);
+- ``{"type": "start"}``: start a session that waits for the person (``FeedbackSource(wait_for_start=True)``);
 - ``{"type": "mode", "mode": "press" | "toggle"}``; ``{"type": "pause"}``; ``{"type": "resume"}``;
   ``{"type": "pace", "steps_per_second": x}``; ``{"type": "stop_teaching"}``;
 - ``{"type": "shown", "seq": n}``: the page displayed frame ``n`` (for the frame latency).
@@ -118,7 +119,7 @@ class TeachingServer:
     """
 
     #: the messages that drive the session (refused from a page that watches)
-    DRIVING = frozenset({"feedback", "toggle", "mode", "pause", "resume", "pace", "stop_teaching"})
+    DRIVING = frozenset({"start", "feedback", "toggle", "mode", "pause", "resume", "pace", "stop_teaching"})
 
     def __init__(
         self,
@@ -334,6 +335,8 @@ class TeachingServer:
                 self.source.toggle(message.get("value"), client)  # type: ignore[arg-type]
             elif kind == "mode":
                 self.source.set_mode(message.get("mode"), client)  # type: ignore[arg-type]
+            elif kind == "start":
+                self.source.start(client)
             elif kind == "pause":
                 self.source.pause(client)
             elif kind == "resume":

@@ -37,8 +37,8 @@ class Press:
 
 @dataclass(frozen=True)
 class Control:
-    """A change of the session's controls at ``time`` (source clock): ``kind`` is ``"pause"``, ``"resume"``,
-    ``"pace"`` (``value``: steps per second), ``"mode"`` (``value``: the mode) or ``"stop_teaching"``."""
+    """A change of the session's controls at ``time`` (source clock): ``kind`` is ``"start"``, ``"pause"``,
+    ``"resume"``, ``"pace"`` (``value``: steps per second), ``"mode"`` (``value``: the mode) or ``"stop_teaching"``."""
 
     time: float
     kind: str
@@ -80,10 +80,16 @@ class FeedbackSource:
     :param steps_per_second: the pace the environment steps at (adjustable while running, :meth:`set_pace`)
     :param clock: the clock presses and frames are stamped with (``time.monotonic``; tests give their own)
     :param max_pending: presses waiting for a step at most; a press beyond it is refused (ValueError)
+    :param wait_for_start: the session waits, paused, until the person starts it (:meth:`start`, the page's start);
+        False: it runs from the start
     """
 
     def __init__(
-        self, steps_per_second: float = 10.0, clock: Callable[[], float] = time.monotonic, max_pending: int = MAX_PENDING
+        self,
+        steps_per_second: float = 10.0,
+        clock: Callable[[], float] = time.monotonic,
+        max_pending: int = MAX_PENDING,
+        wait_for_start: bool = False,
     ):
         if isinstance(max_pending, bool) or not isinstance(max_pending, int) or max_pending < 1:
             raise ValueError(f"max_pending must be a positive integer, got {max_pending!r}")
@@ -99,7 +105,9 @@ class FeedbackSource:
         self._pace = check_pace(steps_per_second)
         self._teaching = True
         self._unpaused = threading.Event()
-        self._unpaused.set()
+        self._started = not wait_for_start
+        if self._started:
+            self._unpaused.set()
         self._closed = False
         self._frame: Frame | None = None
         self._log: list[Press] = []  # every signal, for the session record (taken with take_log)
@@ -167,14 +175,26 @@ class FeedbackSource:
                 self._pace = pace
                 self._control("pace", pace, client)
 
+    def start(self, client: str = "") -> None:
+        """The person starts the session (it waited for them since ``wait_for_start``); nothing if it has started."""
+        with self._lock:
+            if not self._started:
+                self._started = True
+                self._unpaused.set()
+                self._control("start", None, client)
+
     def pause(self, client: str = "") -> None:
         with self._lock:
+            if not self._started:
+                return  # (before the start the session is held anyway)
             if self._unpaused.is_set():
                 self._unpaused.clear()
                 self._control("pause", None, client)
 
     def resume(self, client: str = "") -> None:
         with self._lock:
+            if not self._started and not self._closed:
+                return  # (only start() begins the session)
             if not self._unpaused.is_set():
                 self._unpaused.set()
                 self._control("resume", None, client)
@@ -187,6 +207,7 @@ class FeedbackSource:
                 self._presses.clear()
                 self._held = 0
                 self._control("stop_teaching", None, client)
+        self.start(client)  # (a person who stops before starting lets the robot go on without them)
         self.resume(client)
 
     def close(self) -> None:
@@ -218,6 +239,11 @@ class FeedbackSource:
     @property
     def paused(self) -> bool:
         return not self._unpaused.is_set()
+
+    @property
+    def started(self) -> bool:
+        """Whether the session has started (always, without ``wait_for_start``)."""
+        return self._started
 
     @property
     def closed(self) -> bool:
@@ -297,4 +323,5 @@ class FeedbackSource:
             "paused": self.paused,
             "teaching": self._teaching,
             "signals": self._signals,
+            "started": self._started,
         }

@@ -105,7 +105,8 @@ class HumanTeacher(gym.Wrapper, gym.utils.RecordConstructorArgs):
     # ------------------------------------------------------------------ stepping
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
-        if self.source.wait_while_paused():
+        # (a session waiting for its start shows the first frame and waits at the first step)
+        if self.source.started and self.source.wait_while_paused():
             self._paused_since_last_step()
         obs, info = self.env.reset(seed=seed, options=options)
         self.episode += 1
