@@ -349,8 +349,9 @@ def main(argv: list[str] | None = None) -> None:
         trust = getattr(getattr(holder.get("model"), "policy", None), "last_trust", None)
         learner = holder.get("learner")
         ratio = learner.stats()["updates_per_step"] if learner is not None else None
+        asked = learner.updates_per_step if learner is not None else None
         return {"trust": None if trust is None else float(trust.mean()), "updates_per_step": ratio,
-                "learning_starts": starts}  # fmt: skip
+                "updates_per_step_asked": asked, "learning_starts": starts}  # fmt: skip
 
     env = HumanTeacher(task_env, source, window=tuple(args.window), recorder=recorder, status=status)
     model = ALGORITHMS[args.algo](policy, env, seed=args.seed, verbose=0, **params)
@@ -358,7 +359,7 @@ def main(argv: list[str] | None = None) -> None:
     learner = ConcurrentLearner(model, actor_late=lambda: env.lagging) if args.learner == "thread" else None
     holder["learner"] = learner
     history: dict[str, list] = {"step": [], "feedback": [], "trust": [], "episode_end_step": [], "episode_success": [],
-                                "episode_return": []}  # fmt: skip
+                                "episode_return": [], "over_time": []}  # fmt: skip
 
     class Track(BaseCallback):
         def _on_step(self) -> bool:
@@ -368,6 +369,11 @@ def main(argv: list[str] | None = None) -> None:
             history["feedback"].append(int(info.get(model.feedback_key, 0)))
             history["trust"].append(np.nan if trust is None else trust)
             if done:
+                now = status()
+                history["over_time"].append({  # what the pace and the learning were, episode by episode
+                    "step": self.num_timesteps, "steps_per_second_asked": source.pace,
+                    "achieved_steps_per_second": env.achieved_pace, "updates_per_step": now["updates_per_step"],
+                })  # fmt: skip
                 history["episode_end_step"].append(self.num_timesteps)
                 history["episode_success"].append(float(info.get("is_success", np.nan)))
                 history["episode_return"].append(float(info.get("episode", {}).get("r", np.nan)))
@@ -417,6 +423,7 @@ def main(argv: list[str] | None = None) -> None:
             "updates_per_step": learner.stats()["updates_per_step"] if learner is not None else None,
             "updates_per_step_asked": learner.updates_per_step if learner is not None else None,
             "learning_starts": starts,
+            "over_time": history["over_time"],  # per episode: the pace asked and achieved, the updates per step
             "files": ["model.zip", "session.jsonl", "summary.png"],
         }
         summary = finite_or_none(summary)

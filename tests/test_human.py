@@ -458,6 +458,8 @@ def test_teach_command_trains_live_and_saves_model_session_and_summary(tmp_path)
     assert summary["steps"] == 120 and summary["presses"] == 2 and summary["feedback_steps"] == 2, summary
     assert summary["learning_starts"] == 50 and summary["updates"] > 0 and summary["steps_per_second_asked"] == 30
     assert summary["presses_about_no_transition"] == 0
+    assert summary["over_time"] and all(r["steps_per_second_asked"] == 30 for r in summary["over_time"])
+    assert summary["over_time"][-1]["step"] <= 120 and summary["over_time"][-1]["updates_per_step"] is not None
     assert (run_dir / "model.zip").exists() and (run_dir / "summary.png").stat().st_size > 1000
     session = load_session(run_dir / "session.jsonl")
     assert len(session.steps) == 120 and [p["value"] for p in session.presses] == [1, -1]

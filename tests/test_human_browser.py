@@ -249,7 +249,8 @@ def test_the_robot_waits_for_the_start_a_second_page_only_watches_and_caps_lock_
 
     source = FeedbackSource(steps_per_second=20, wait_for_start=True)
     recorder = SessionRecorder(tmp_path / "session.jsonl", clock_start=source.clock(), env_id="Ticker")
-    env = HumanTeacher(Ticker(), source, recorder=recorder)
+    learning = {"updates_per_step": 0.4, "updates_per_step_asked": 1.0, "learning_starts": 30}  # a learner behind
+    env = HumanTeacher(Ticker(), source, recorder=recorder, status=lambda: learning)
     server = TeachingServer(source, single_teacher=True, saved_to="teach_runs/Ticker_now")
     url = server.start()
     worker, stop = start_stepping(env, source)
@@ -262,10 +263,15 @@ def test_the_robot_waits_for_the_start_a_second_page_only_watches_and_caps_lock_
             first.wait_for_function("() => window.teachingPage.frames >= 1 && window.teachingPage.controls", timeout=20_000)
             first.wait_for_timeout(800)
             assert first.inner_text("#step") == "0" and "waits for you" in first.inner_text("#banner")
+            assert first.inner_text("#updates") == "learning starts at step 30"
             assert first.inner_text("#pause").startswith("start") and env.transitions == 0
             first.keyboard.press(" ")
             first.wait_for_function("() => window.teachingPage.pages && window.teachingPage.frames > 2", timeout=20_000)
             assert source.started and not source.paused and env.transitions > 0
+            first.wait_for_function("() => window.teachingPage.lastStatus.step >= 30")
+            first.wait_for_timeout(200)
+            assert first.inner_text("#updates") == "0.40 of 1.00 asked: learning falls behind, slow the pace"
+            assert "behind" in first.get_attribute("#updates", "class")
             second = browser.new_context().new_page()
             second.goto(url)
             second.wait_for_function("() => window.teachingPage.pages && window.teachingPage.frames > 2", timeout=20_000)
