@@ -208,38 +208,81 @@ def make_env(env_id: str, frame_size: int | None = None) -> Any:
     return env
 
 
+def rolling_mean(values: list[float], window: int = 10) -> np.ndarray:
+    """The mean of each value and the ``window - 1`` before it (fewer at the start), NaNs left out."""
+    array = np.asarray(values, dtype=float)
+    out = np.full(len(array), np.nan)
+    for i in range(len(array)):
+        part = array[max(0, i - window + 1) : i + 1]
+        if np.isfinite(part).any():
+            out[i] = np.nanmean(part)
+    return out
+
+
 def summary_figure(history: dict[str, list], path: Path) -> None:
-    """Feedback given over time, trust and success per episode, one panel each."""
+    """
+    The session at a glance, one panel each, a panel only where the session has its data: the person's presses per
+    episode (toggle holds shaded); the task's own measure per episode with its mean over the last 10 (on Robot Push
+    Multi whether the ball reached a goal and left the table, and the success; elsewhere the return); the trust.
+    Pauses are grey spans on every panel, stopping teaching a dashed line.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    ends = np.asarray(history["episode_end_step"], dtype=float)
+    starts = np.concatenate([[0.0], ends[:-1]]) if len(ends) else ends
+    ball = "episode_ever_at_goal" in history and np.isfinite(np.asarray(history["episode_ever_at_goal"], float)).any()
+    success = np.asarray(history["episode_success"], dtype=float)
     trust = np.asarray(history["trust"], dtype=float)
-    has_trust = bool(np.isfinite(trust).any())
-    panels = 3 + has_trust
-    fig, axes = plt.subplots(panels, 1, figsize=(8, 2.4 * panels), sharex=True)
-    steps = np.asarray(history["step"])
+    panels = ["presses", "ball" if ball else "return", *(["trust"] if np.isfinite(trust).any() else [])]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.5 * len(panels)), sharex=True, squeeze=False)
+    axes = axes[:, 0]
     presses = history["presses"]  # (step, value, mode) of every signal the person gave
-    for value, name, colour in ((1, "good", "tab:green"), (-1, "bad", "tab:red")):
-        at = [step for step, v, mode in presses if v == value and mode == "press"]
-        axes[0].step(at, np.arange(1, len(at) + 1), where="post", label=f"{name} presses ({len(at)})", color=colour)
-    for start, end, value in history["holds"]:  # toggle holds: one span each, not one count per step
-        axes[0].axvspan(start, end, color="tab:green" if value > 0 else "tab:red", alpha=0.15, lw=0)
-    axes[0].set_ylabel("presses (cumulative)")
-    axes[0].legend(loc="upper left", fontsize="small")
-    axes[1].plot(history["episode_end_step"], history["episode_return"], "o-", ms=3, color="tab:orange")
-    axes[1].set_ylabel("return per episode")
-    axes[2].plot(history["episode_end_step"], history["episode_success"], "o", ms=3, color="tab:purple")
-    axes[2].set_ylabel("success at episode end")
-    if has_trust:
-        axes[3].plot(steps, trust, color="tab:blue")
-        axes[3].set_ylabel("trust (mean over action dims)")
-    for step, kind in history["controls"]:  # pauses and stop-teaching, on every panel
-        if kind in ("pause", "stop_teaching"):
+    width = np.maximum(ends - starts, 1.0) * 0.4
+    for offset, value, name, colour in ((0.0, 1, "good", "tab:green"), (1.0, -1, "bad", "tab:red")):
+        counts = [sum(1 for step, v, mode in presses if v == value and mode == "press" and a < step <= b)
+                  for a, b in zip(starts, ends, strict=True)]  # fmt: skip
+        total = sum(1 for _, v, mode in presses if v == value and mode == "press")
+        axes[0].bar(starts + offset * width, counts, width=width, align="edge", color=colour, label=f"{name} ({total})")
+    for start, end, value in history["holds"]:  # toggle holds: one span each
+        axes[0].axvspan(start, end, color="tab:green" if value > 0 else "tab:red", alpha=0.3, lw=0)
+    axes[0].set_ylabel("presses per episode")
+    axes[0].legend(loc="upper right", fontsize="small")
+    measure = axes[1]
+    if ball:
+        for key, label, colour in (("episode_ever_at_goal", "ball reached a goal", "tab:green"),
+                                   ("episode_ball_off_table", "ball off the table", "tab:red")):  # fmt: skip
+            values = np.asarray(history[key], dtype=float)
+            measure.plot(ends, values, ".", ms=4, color=colour, alpha=0.5)
+            measure.plot(ends, rolling_mean(list(values)), color=colour, label=f"{label} (mean of 10)")
+        if np.isfinite(success).any():
+            measure.plot(ends, rolling_mean(list(success)), color="tab:purple", label="success (mean of 10)")
+        measure.set_ylim(-0.05, 1.05)
+        measure.set_ylabel("per episode")
+    else:
+        returns = np.asarray(history["episode_return"], dtype=float)
+        measure.plot(ends, returns, ".", ms=4, color="tab:orange", alpha=0.5)
+        measure.plot(ends, rolling_mean(list(returns)), color="tab:orange", label="return (mean of 10)")
+        measure.set_ylabel("return per episode")
+    if len(ends):
+        measure.legend(loc="upper left", fontsize="small")
+    if "trust" in panels:
+        axes[2].plot(np.asarray(history["step"]), trust, color="tab:blue")
+        axes[2].set_ylabel("trust in Teach (0-1)")
+    paused_at = None
+    for step, kind in history["controls"]:  # pauses as spans, stopping teaching as a line, on every panel
+        if kind == "pause":
+            paused_at = step
+        elif kind == "resume" and paused_at is not None:
             for axis in axes:
-                axis.axvline(step, color="grey" if kind == "pause" else "black", ls=":" if kind == "pause" else "--", lw=1)
-    axes[0].set_title("dotted: pause, dashed: stop teaching, shaded: toggle held", fontsize="small")
+                axis.axvspan(paused_at, max(step, paused_at + 1), color="grey", alpha=0.3, lw=0)
+            paused_at = None
+        elif kind == "stop_teaching":
+            for axis in axes:
+                axis.axvline(step, color="black", ls="--", lw=1)
+    axes[0].set_title("grey: paused, dashed: stop teaching, shaded green / red: toggle held", fontsize="small")
     axes[-1].set_xlabel("env steps")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -359,7 +402,8 @@ def main(argv: list[str] | None = None) -> None:
     learner = ConcurrentLearner(model, actor_late=lambda: env.lagging) if args.learner == "thread" else None
     holder["learner"] = learner
     history: dict[str, list] = {"step": [], "feedback": [], "trust": [], "episode_end_step": [], "episode_success": [],
-                                "episode_return": [], "over_time": []}  # fmt: skip
+                                "episode_return": [], "over_time": [], "episode_ever_at_goal": [],
+                                "episode_ball_off_table": []}  # fmt: skip
 
     class Track(BaseCallback):
         def _on_step(self) -> bool:
@@ -376,6 +420,8 @@ def main(argv: list[str] | None = None) -> None:
                 })  # fmt: skip
                 history["episode_end_step"].append(self.num_timesteps)
                 history["episode_success"].append(float(info.get("is_success", np.nan)))
+                for key in ("ever_at_goal", "ball_off_table"):  # (Robot Push Multi: what the ball did)
+                    history[f"episode_{key}"].append(float(info.get(key, np.nan)))
                 history["episode_return"].append(float(info.get("episode", {}).get("r", np.nan)))
             return not source.closed
 

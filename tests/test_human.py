@@ -586,3 +586,28 @@ def test_a_session_killed_by_sigterm_or_sighup_saves_model_session_and_summary(t
     assert model.num_timesteps == summary["steps"]
     assert len(load_session(run_dir / "session.jsonl").steps) >= summary["steps"] - 1
     assert (run_dir / "summary.png").stat().st_size > 1000
+
+
+def test_the_summary_figure_draws_the_tasks_own_measure_and_no_empty_panel(tmp_path):
+    from PIL import Image
+
+    from sb3_cair.teach import rolling_mean, summary_figure
+
+    np.testing.assert_allclose(rolling_mean([1.0, 0.0, np.nan, 1.0], window=2), [1.0, 0.5, 0.0, 1.0])
+    episodes = 12
+    base = {"step": list(range(1, 1201)), "episode_end_step": [100 * (i + 1) for i in range(episodes)],
+            "episode_return": [-100.0] * episodes, "presses": [(50, 1, "press"), (150, -1, "press"), (420, 1, "toggle")],
+            "holds": [(420, 600, 1)], "controls": [(300, "pause"), (300, "resume"), (700, "pause"), (760, "resume"),
+                                                   (900, "stop_teaching")]}  # fmt: skip
+    robot = {
+        **base,
+        "trust": [0.01] * 1200,
+        "episode_success": [0.0, 1.0] * 6,
+        "episode_ever_at_goal": [0.0, 1.0] * 6,
+        "episode_ball_off_table": [1.0, 0.0] * 6,
+    }
+    walker = {**base, "trust": [float("nan")] * 1200, "episode_success": [float("nan")] * episodes}
+    summary_figure(robot, tmp_path / "robot.png")
+    summary_figure(walker, tmp_path / "walker.png")  # no trust recorded, no success: two panels, not four
+    with Image.open(tmp_path / "robot.png") as robot_png, Image.open(tmp_path / "walker.png") as walker_png:
+        assert robot_png.size[1] == 750 and walker_png.size[1] == 500
