@@ -183,3 +183,12 @@ def test_dqn_tamer_acts_epsilon_greedy_from_the_acting_copy():
     assert len(hooks.seen) == 400 and all(h is not None and h.__name__ == "locked_on_step" for h in hooks.seen)
     assert model.exploration_rate < 1.0 and "predict" not in model.__dict__ and "_on_step" not in model.__dict__
     assert model.predict(env.observation_space.sample(), deterministic=True)[0] in (0, 1)
+
+
+def test_a_live_session_stops_at_its_step_count_whatever_the_entrys_train_freq():
+    model = CAIR("MlpPolicy", silent_ticker(), learning_starts=20, batch_size=16, train_freq=16, gradient_steps=16,
+                 policy_kwargs=TINY, seed=0)  # fmt: skip
+    learner = ConcurrentLearner(model)
+    assert learner.updates_per_step == 1.0  # the entry's ratio, read before collecting one step at a time
+    learner.learn(70)  # not a multiple of 16: SB3's own loop would collect to 80
+    assert model.num_timesteps == 70 and model.train_freq.frequency == 16 and model.gradient_steps == 16

@@ -150,8 +150,10 @@ class ConcurrentLearner:
     def learn(self, total_timesteps: int, callback: Any = None, **kwargs: Any) -> OffPolicyAlgorithm:
         """``model.learn(total_timesteps, callback, **kwargs)`` with the updates in the learner thread."""
         model = self.model
-        gradient_steps = model.gradient_steps
+        gradient_steps, train_freq = model.gradient_steps, model.train_freq
         model.gradient_steps = 0  # SB3's loop collects and makes no update itself
+        # ... one step at a time, so that it stops at total_timesteps (a train_freq of 64 would collect to 3,520 of 3,500)
+        model.train_freq = TrainFreq(1, TrainFrequencyUnit.STEP)
         self.acting_policy = copy.deepcopy(model.policy)
         # the model's own predict, on the acting copy
         model.predict = self._predict  # type: ignore[method-assign]
@@ -180,7 +182,7 @@ class ConcurrentLearner:
             self._stop.set()
             self._wake.set()
             learner.join()
-            model.gradient_steps = gradient_steps
+            model.gradient_steps, model.train_freq = gradient_steps, train_freq
             model.__dict__.pop("predict", None)  # the class's predict again (and nothing of this in a saved model)
             model.__dict__.pop("_on_step", None)
             if self._locked_logger is not None:
