@@ -14,12 +14,14 @@ messages (JSON objects):
 
 A message that is not JSON, of an unknown type or with a bad value is answered with ``{"type": "error", ...}``,
 logged and counted (:attr:`TeachingServer.rejected`); training never sees it, and the handler never raises. A message
-over ``max_message_bytes`` closes its connection (websocket code 1009, "message too big"; the page reconnects). Several pages may be open at once (up to ``max_pages``): each gets every frame, and each is told
-how many pages are open and whether it teaches (``{"type": "pages", "open": n, "role": "teach" | "watch"}``). By
-default each may teach (their signals are merged in arrival order, each tagged with its client); with
-``single_teacher=True`` only one page teaches, the first to connect while no page does (the others watch, and what
-they send to drive the session is refused): a reload of the teaching page teaches again. When the last page disconnects and
-none connects within ``hold_grace`` seconds (a reload), a held toggle value is cleared (nobody is watching any more).
+over ``max_message_bytes`` closes its connection (websocket code 1009, "message too big"; the page reconnects).
+
+Several pages may be open at once (up to ``max_pages``): each gets every frame, and each is told how many pages are
+open and whether it teaches (``{"type": "pages", "open": n, "role": "teach" | "watch"}``). By default each may teach
+(their signals are merged in arrival order, each tagged with its client); with ``single_teacher=True`` only one page
+teaches, the first to connect while no page does (the others watch, and what they send to drive the session is
+refused): a reload of the teaching page teaches again. When the last page disconnects and none connects within
+``hold_grace`` seconds (a reload), a held toggle value is cleared (nobody is watching any more).
 
 Only the person's own page can talk to the server, whatever the address it listens on:
 
