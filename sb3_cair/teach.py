@@ -33,6 +33,7 @@ import numpy as np
 
 from sb3_cair.human.guard import check_remote
 from sb3_cair.human.source import MAX_PACE
+from sb3_cair.human.summary import history_from_session, rolling_mean, summary_figure  # noqa: F401  (re-exported)
 from sb3_cair.human.teacher import PERSON_WINDOW
 
 ALGOS = ("cair", "dqn_tamer", "deep_tamer")
@@ -206,108 +207,6 @@ def make_env(env_id: str, frame_size: int | None = None) -> Any:
         # renderer is made, at the first frame).
         simulation.vis.quality.offsamples = 0
     return env
-
-
-def rolling_mean(values: list[float], window: int = 10) -> np.ndarray:
-    """The mean of each value and the ``window - 1`` before it (fewer at the start), NaNs left out."""
-    array = np.asarray(values, dtype=float)
-    out = np.full(len(array), np.nan)
-    for i in range(len(array)):
-        part = array[max(0, i - window + 1) : i + 1]
-        if np.isfinite(part).any():
-            out[i] = np.nanmean(part)
-    return out
-
-
-def summary_figure(history: dict[str, list], path: Path) -> None:
-    """
-    The session at a glance, one panel each, a panel only where the session has its data: the person's presses per
-    episode (toggle holds shaded); the task's own measure per episode with its mean over the last 10 (on Robot Push
-    Multi whether the ball reached a goal and left the table, and the success; elsewhere the return); the trust.
-    Pauses are grey spans on every panel, stopping teaching a dashed line.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    ends = np.asarray(history["episode_end_step"], dtype=float)
-    starts = np.concatenate([[0.0], ends[:-1]]) if len(ends) else ends
-    ball = "episode_ever_at_goal" in history and np.isfinite(np.asarray(history["episode_ever_at_goal"], float)).any()
-    success = np.asarray(history["episode_success"], dtype=float)
-    trust = np.asarray(history["trust"], dtype=float)
-    panels = ["presses", "ball" if ball else "return", *(["trust"] if np.isfinite(trust).any() else [])]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.5 * len(panels)), sharex=True, squeeze=False)
-    axes = axes[:, 0]
-    presses = history["presses"]  # (step, value, mode) of every signal the person gave
-    width = np.maximum(ends - starts, 1.0) * 0.4
-    for offset, value, name, colour in ((0.0, 1, "good", "tab:green"), (1.0, -1, "bad", "tab:red")):
-        counts = [sum(1 for step, v, mode in presses if v == value and mode == "press" and a < step <= b)
-                  for a, b in zip(starts, ends, strict=True)]  # fmt: skip
-        total = sum(1 for _, v, mode in presses if v == value and mode == "press")
-        axes[0].bar(starts + offset * width, counts, width=width, align="edge", color=colour, label=f"{name} ({total})")
-    for start, end, value in history["holds"]:  # toggle holds: one span each
-        axes[0].axvspan(start, end, color="tab:green" if value > 0 else "tab:red", alpha=0.3, lw=0)
-    axes[0].set_ylabel("presses per episode")
-    axes[0].legend(loc="upper right", fontsize="small")
-    measure = axes[1]
-    if ball:
-        for key, label, colour in (("episode_ever_at_goal", "ball reached a goal", "tab:green"),
-                                   ("episode_ball_off_table", "ball off the table", "tab:red")):  # fmt: skip
-            values = np.asarray(history[key], dtype=float)
-            measure.plot(ends, values, ".", ms=4, color=colour, alpha=0.5)
-            measure.plot(ends, rolling_mean(list(values)), color=colour, label=f"{label} (mean of 10)")
-        if np.isfinite(success).any():
-            measure.plot(ends, rolling_mean(list(success)), color="tab:purple", label="success (mean of 10)")
-        measure.set_ylim(-0.05, 1.05)
-        measure.set_ylabel("per episode")
-    else:
-        returns = np.asarray(history["episode_return"], dtype=float)
-        measure.plot(ends, returns, ".", ms=4, color="tab:orange", alpha=0.5)
-        measure.plot(ends, rolling_mean(list(returns)), color="tab:orange", label="return (mean of 10)")
-        measure.set_ylabel("return per episode")
-    if len(ends):
-        measure.legend(loc="upper left", fontsize="small")
-    if "trust" in panels:
-        axes[2].plot(np.asarray(history["step"]), trust, color="tab:blue")
-        axes[2].set_ylabel("trust in Teach (0-1)")
-    paused_at = None
-    for step, kind in history["controls"]:  # pauses as spans, stopping teaching as a line, on every panel
-        if kind == "pause":
-            paused_at = step
-        elif kind == "resume" and paused_at is not None:
-            for axis in axes:
-                axis.axvspan(paused_at, max(step, paused_at + 1), color="grey", alpha=0.3, lw=0)
-            paused_at = None
-        elif kind == "stop_teaching":
-            for axis in axes:
-                axis.axvline(step, color="black", ls="--", lw=1)
-    axes[0].set_title("grey: paused, dashed: stop teaching, shaded green / red: toggle held", fontsize="small")
-    axes[-1].set_xlabel("env steps")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
-def history_from_session(session: Any) -> dict[str, list]:
-    """The presses, toggle holds and control events of a session record, as :func:`summary_figure` draws them."""
-    presses = [(int(p["step"]), int(p["value"]), p["mode"]) for p in session.presses]
-    holds: list[tuple[int, int, int]] = []
-    start: tuple[int, int] | None = None
-    for step, value, mode in presses:
-        if mode != "toggle":
-            continue
-        if start is not None:
-            holds.append((start[0], step, start[1]))
-        start = (step, value) if value != 0 else None
-    for record in session.controls:  # switching mode or stopping ends a hold
-        if start is not None and record["control"] in ("mode", "stop_teaching") and record["step"] >= start[0]:
-            holds.append((start[0], int(record["step"]), start[1]))
-            start = None
-    if start is not None:
-        holds.append((start[0], max(session.steps, default=start[0]), start[1]))
-    controls = [(int(c["step"]), c["control"]) for c in session.controls]
-    return {"presses": presses, "holds": holds, "controls": controls}
 
 
 class StopSignals:

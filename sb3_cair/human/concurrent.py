@@ -153,7 +153,7 @@ class ConcurrentLearner:
         gradient_steps, train_freq = model.gradient_steps, model.train_freq
         model.gradient_steps = 0  # SB3's loop collects and makes no update itself
         # ... one step at a time, so that it stops at total_timesteps (a train_freq of 64 would collect to 3,520 of 3,500)
-        model.train_freq = TrainFreq(1, TrainFrequencyUnit.STEP)
+        model.train_freq = TrainFreq(1, TrainFrequencyUnit.STEP)  # type: ignore[assignment]
         self.acting_policy = copy.deepcopy(model.policy)
         # the model's own predict, on the acting copy
         model.predict = self._predict  # type: ignore[method-assign]
