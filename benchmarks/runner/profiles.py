@@ -180,6 +180,9 @@ ENV_LEARNING_MECHANISMS = {
     "ibrl": (f"policy_kwargs:{SMALL}", "teach_proposal_target:True"),
     "jsrl": (f"policy_kwargs:{SMALL}", "env_episode_share:0.25"),
     "all": (f"policy_kwargs:{SMALL_LN}", "teach_proposal_target:True", "env_episode_share:0.25"),
+    # added after seed 0 of the single mechanisms (IBRL's target diverged there; LayerNorm and Env's episodes each
+    # lifted Env alone): the two together, not in the profile's default rows
+    "ln-jsrl": (f"policy_kwargs:{SMALL_LN}", "env_episode_share:0.25"),
 }
 ENV_LEARNING_ROWS = [
     Row("rpmb", "cair-push-small", "cair", "RobotPushMultiReach-v0", "cair", (f"policy_kwargs:{SMALL}",)),
@@ -397,7 +400,7 @@ PROFILES: dict[str, dict] = {
     # machine). About 13 min a CAIR cell, 7 a SAC cell, two 1-thread cells side by side here.
     "env-learning": {
         "seeds": [0, 1, 2],
-        "rows": [f"{r.task}/{r.name}" for r in ENV_LEARNING_ROWS if not r.name.endswith("-all")],
+        "rows": [f"{r.task}/{r.name}" for r in ENV_LEARNING_ROWS if not r.name.endswith(("-all", "-ln-jsrl"))],
         "budgets": {"rpmb": Budget(50_000, 2_500, 10, 10_000)},
         "params": [],
         "folder": "env_learning",
