@@ -400,7 +400,9 @@ PROFILES: dict[str, dict] = {
     # machine). About 13 min a CAIR cell, 7 a SAC cell, two 1-thread cells side by side here.
     "env-learning": {
         "seeds": [0, 1, 2],
-        "rows": [f"{r.task}/{r.name}" for r in ENV_LEARNING_ROWS if not r.name.endswith(("-all", "-ln-jsrl"))],
+        "rows": [
+            f"{r.task}/{r.name}" for r in ENV_LEARNING_ROWS if r.task == "rpmb" and not r.name.endswith(("-all", "-ln-jsrl"))
+        ],
         "budgets": {"rpmb": Budget(50_000, 2_500, 10, 10_000)},
         "params": [],
         "folder": "env_learning",
