@@ -271,6 +271,9 @@ def test_profiles_name_known_rows_and_noise_reuses_the_quick_folder(tmp_path):
     for profile in ("smoke", "quick", "confirm", "long", "paper"):
         run(["benchmarks/run.py", profile, "--results", str(tmp_path), "--dry-run"])  # every row is known
     runner = _runner()
+    for profile, spec in runner.profiles.PROFILES.items():  # every profile's cells can be made (rows and budgets)
+        cells = runner.cell.make_cells(profile, tmp_path, None, None)
+        assert len(cells) == len(spec["rows"]) * len(spec["seeds"]), profile
     cells = runner.cell.make_cells("noise", tmp_path, None, None)
     assert {c.folder.parts[len(tmp_path.parts)] for c in cells} == {"quick"}
 
