@@ -15,19 +15,8 @@ from typing import Any
 from gymnasium import spaces
 from stable_baselines3.common.policies import ContinuousCritic
 from stable_baselines3.common.preprocessing import get_action_dim
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, create_mlp
 from torch import nn
-
-
-def layer_norm_mlp(input_dim: int, output_dim: int, net_arch: list[int], activation_fn: type[nn.Module]) -> nn.Sequential:
-    """``Linear -> LayerNorm -> activation`` for each hidden layer of ``net_arch``, then a ``Linear`` output."""
-    layers: list[nn.Module] = []
-    width = input_dim
-    for hidden in net_arch:
-        layers += [nn.Linear(width, hidden), nn.LayerNorm(hidden), activation_fn()]
-        width = hidden
-    layers.append(nn.Linear(width, output_dim))
-    return nn.Sequential(*layers)
 
 
 class LayerNormContinuousCritic(ContinuousCritic):
@@ -51,7 +40,10 @@ class LayerNormContinuousCritic(ContinuousCritic):
         action_dim = get_action_dim(self.action_space)
         self.q_networks = []
         for index in range(self.n_critics):
-            q_net = layer_norm_mlp(features_dim + action_dim, 1, list(net_arch), activation_fn)
+            # SB3's own MLP with LayerNorm after each hidden Linear (before the activation), none after the output
+            q_net = nn.Sequential(
+                *create_mlp(features_dim + action_dim, 1, list(net_arch), activation_fn, post_linear_modules=[nn.LayerNorm])
+            )
             self.add_module(f"qf{index}", q_net)  # in place of ContinuousCritic's plain MLP of that name
             self.q_networks.append(q_net)
 
