@@ -22,7 +22,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from runs import CRITIC_RANGE, METRIC, RPM_TASKS, Run, group, level, load_runs
+from runs import CRITIC_RANGE, METRIC, RPM_TASKS, Run, group, level, load_runs, random_floor
 
 POLICIES = (("blend", "CAIR (blend)"), ("env", "Env alone"), ("teach", "Teach alone"))
 
@@ -116,18 +116,6 @@ def critic_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[s
     return lines
 
 
-FLOOR = Path(__file__).resolve().parent / "results" / "random_floor.json"
-
-
-def random_floor(task: str) -> float | None:
-    """The random policy's success on the env-learning profile's evaluation resets (``random_floor.py``), if measured."""
-    if task not in RPM_TASKS or not FLOOR.exists():
-        return None
-    floors = json.loads(FLOOR.read_text())["floors"]
-    found = floors.get(f"env-learning, reading {RPM_TASKS[task]}")
-    return None if found is None else float(found["success_rate"])
-
-
 def plot(task: str, rows: dict[str, list[Run]], sac_name: str, out: Path) -> str:
     import matplotlib
 
@@ -149,9 +137,9 @@ def plot(task: str, rows: dict[str, list[Run]], sac_name: str, out: Path) -> str
         if sac:
             m = min(n, *(len(r.steps) for r in sac))
             ax.plot(steps[:m], np.mean([r.values[:m] for r in sac], axis=0), "k--", label="SAC")
-        floor = random_floor(task)
+        floor = random_floor(task, "env-learning")
         if floor is not None:
-            ax.axhline(floor, color="grey", lw=1, ls=":", label="random policy")
+            ax.axhline(floor[0], color="grey", lw=1, ls=":", label="random policy")
         ax.set_title(name, fontsize=9)
         ax.set_ylabel(METRIC[task][0] if column == 0 else "")
         for run in runs:

@@ -22,6 +22,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 from _common import code_version, cpu_name
+from runs import level
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -79,7 +80,7 @@ def floor(env_id: str, seeds: list[int], steps: range, episodes: int) -> dict:
         "ball_off_table": float(np.mean(pooled["ball_off_table"])),
         "evaluations": len(per_evaluation),
         "best_evaluation": max(per_evaluation),
-        "best_level_of_three": float(np.convolve(per_evaluation, np.ones(3) / 3, mode="valid").max()),
+        "best_level_of_three": float(level(np.asarray(per_evaluation)).max()),
     }
 
 

@@ -120,6 +120,19 @@ def aligned(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
     return runs[0].steps[:n], np.stack([r.values[:n] for r in runs])
 
 
+FLOOR = Path(__file__).resolve().parent / "results" / "random_floor.json"
+
+
+def random_floor(task: str, schedule: str) -> tuple[float, int] | None:
+    """The random policy's success on a Robot Push Multi reading, on the evaluation resets of ``schedule`` (a
+    profile of ``random_floor.py``: ``"long"``, ``"env-learning"``), and over how many episodes; None where it was not
+    measured."""
+    if task not in RPM_TASKS or not FLOOR.exists():
+        return None
+    found = json.loads(FLOOR.read_text())["floors"].get(f"{schedule}, reading {RPM_TASKS[task]}")
+    return None if found is None else (float(found["success_rate"]), int(found["episodes"]))
+
+
 def level(values: np.ndarray, window: int = 3) -> np.ndarray:
     """The mean of each ``window`` consecutive evaluations (a level a single lucky evaluation cannot reach); one value
     per window, so ``len(values) - window + 1`` of them (none for a shorter run)."""

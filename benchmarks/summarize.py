@@ -27,21 +27,11 @@ from pathlib import Path
 
 import numpy as np
 from _common import code_version, cpu_name
-from runs import BALL_KEYS, METRIC, RPM_TASKS, TASK_NAMES, Run, aligned, chosen, group, held_values, load_runs
+from runs import BALL_KEYS, METRIC, RPM_TASKS, TASK_NAMES, Run, aligned, chosen, group, held_values, load_runs, random_floor
 
 warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)  # rliable -> arch
 
 SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
-FLOOR = Path(__file__).resolve().parent / "results" / "random_floor.json"
-
-
-def random_floor(task: str) -> tuple[float, int] | None:
-    """The random policy's success on a Robot Push Multi reading, on the long profile's evaluation resets
-    (``random_floor.py``), and over how many episodes; None where it was not measured."""
-    if task not in RPM_TASKS or not FLOOR.exists():
-        return None
-    found = json.loads(FLOOR.read_text())["floors"].get(f"long, reading {RPM_TASKS[task]}")
-    return None if found is None else (float(found["success_rate"]), int(found["episodes"]))
 
 
 def bootstrap_curve(matrix: np.ndarray, reps: int = 5000) -> tuple[np.ndarray, np.ndarray]:
@@ -81,7 +71,7 @@ def plot_task(task: str, rows: dict[str, list[Run]], out: Path) -> list[str]:
             mean, interval = bootstrap_curve(matrix)
             line = ax.plot(x / (60 if axis != "steps" else 1), mean, label=f"{name} (n={len(runs)})")[0]
             ax.fill_between(x / (60 if axis != "steps" else 1), interval[0], interval[1], alpha=0.2, color=line.get_color())
-        floor = random_floor(task)
+        floor = random_floor(task, "long")
         if floor is not None:
             ax.axhline(floor[0], color="grey", lw=1, ls=":", label=f"random policy ({floor[1]:,} episodes)")
         ax.set_xlabel("environment steps" if axis == "steps" else "wall-clock (minutes, one core each)")
