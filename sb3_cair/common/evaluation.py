@@ -156,11 +156,16 @@ class InfoEvalCallback(EvalCallback):
             return restart_seed(self.model.seed, self.num_timesteps)
         return None
 
-    def _evaluate_alone(self, learner: str, seed: int | None) -> None:
-        """Evaluate one learner's actor alone on the episodes the blend's evaluation played (``seed``)."""
+    def _seed_episodes(self, seed: int | None) -> None:
+        """Seed the next evaluation's episodes (None: the eval env goes on), on a new physics world where the env
+        keeps one (see ``fresh_physics``)."""
         if seed is not None:
             fresh_physics(self.eval_env)
             self.eval_env.seed(seed)
+
+    def _evaluate_alone(self, learner: str, seed: int | None) -> None:
+        """Evaluate one learner's actor alone on the episodes the blend's evaluation played (``seed``)."""
+        self._seed_episodes(seed)
         successes: list[float] = []
 
         def success(locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
@@ -225,9 +230,7 @@ class InfoEvalCallback(EvalCallback):
             self._trust_buffer, self._trust_running, self._visited = [], {}, []
             self._episodes_done, self._readings_now = 0, {}
             seed = self._evaluation_seed()
-            if seed is not None:  # (on a new physics world where the env keeps one, see fresh_physics)
-                fresh_physics(self.eval_env)
-                self.eval_env.seed(seed)
+            self._seed_episodes(seed)
         continue_training = super()._on_step()
         if evaluating and self._two_learners():
             for learner in ALONE:
