@@ -12,7 +12,9 @@ lucky evaluation cannot make). A critic's reading at an evaluation is the mean, 
 evaluation visited, of the lower twin's value of its own actor's deterministic action (``q_mean``). A cell is flagged
 "out of range" when Env's reading leaves ``runs.CRITIC_RANGE`` at any evaluation (Robot Push Multi: [-110, +5]) or,
 on BipedalWalker-v3, three times SAC's range on the same seed; and when Env's entropy coefficient exceeds ten times
-SAC's largest on the same seed. Values are per seed, then the mean over seeds.
+SAC's largest on the same seed. Values are per seed, then the mean over seeds. The final evaluation (where the
+cells have one: ``benchmarks/final_eval.py``) plays 100 episodes a seed with the final model on resets no periodic
+evaluation plays; its successes are pooled over the seeds, with a Wilson 95% interval.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 from runs import CRITIC_RANGE, METRIC, RPM_TASKS, Run, group, level, load_runs, random_floor
+
+from sb3_cair.common.evaluation import wilson_interval
 
 POLICIES = (("blend", "CAIR (blend)"), ("env", "Env alone"), ("teach", "Teach alone"))
 
@@ -94,6 +98,33 @@ def row_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[str]
             shown = "SAC" if name == sac_name else label
             lines.append(f"| {name} | {seeds} | {shown} | {_fmt(means, digits)} | {_fmt(ends, digits)} | "
                          f"{_fmt(best, digits)} |")  # fmt: skip
+    return lines
+
+
+def final_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[str]:
+    """Each row's final evaluations (100 episodes a seed on resets no periodic evaluation plays): per policy, the
+    successes pooled over its seeds with a Wilson 95% interval, and each seed's rate; rows without any: none."""
+    if task not in RPM_TASKS:
+        return []
+    lines = ["| row | policy | seeds | success, pooled [95% interval] | per seed |", "|---|---|---|---|---|"]
+    for name in sorted(rows, key=lambda n: (n != sac_name, n)):
+        runs = sorted((r for r in rows[name] if r.final is not None), key=lambda r: r.seed)
+        for policy, label in POLICIES:
+            found = [(r.seed, r.final.get("policy" if policy == "blend" else policy)) for r in runs]  # type: ignore[union-attr]
+            found = [(seed, f) for seed, f in found if f is not None and "successes" in f]
+            if not found:
+                continue
+            hits, n = sum(f["successes"] for _, f in found), sum(f["episodes"] for _, f in found)
+            low, high = wilson_interval(hits, n)
+            shown = "SAC" if name == sac_name else label
+            seeds = ", ".join(str(seed) for seed, _ in found)
+            per_seed = " / ".join(f"{f['success_rate']:.2f}" for _, f in found)
+            lines.append(f"| {name} | {shown} | {seeds} | {hits / n:.2f} [{low:.2f}, {high:.2f}] | {per_seed} |")
+    if len(lines) == 2:
+        return []
+    floor = random_floor(task, "final")
+    if floor is not None:
+        lines += ["", f"The random policy on the same resets: {floor[0]:.3f} over {floor[1]} episodes."]
     return lines
 
 
@@ -192,6 +223,9 @@ def report(results: Path, out: Path, sac_name: str = "sac-small") -> str:
         if not rows:
             continue
         lines += [f"## {task}", "", "### What each policy reaches", "", *row_table(task, rows, sac_name), ""]
+        final = final_table(task, rows, sac_name)
+        if final:
+            lines += ["### The final evaluation (100 episodes a seed)", "", *final, ""]
         lines += ["### The critics", "", *critic_table(task, rows, sac_name), ""]
         lines += [f"![{task}]({plot(task, rows, sac_name, out.parent)})", ""]
         lines += ["### Cells", "", *cell_lines([r for r in runs if r.task == task]), ""]

@@ -8,14 +8,15 @@ against, with a Wilson 95% interval.
     python benchmarks/random_floor.py --out benchmarks/results/random_floor.json
 
 Budgets: the long profile's (seeds 0-2, every 5,000 steps to 100,000, 20 episodes: 1,200 episodes a reading) and the
-env-learning profile's (seeds 0-2, every 2,500 steps to 50,000, 10 episodes: 600), on both readings.
+env-learning profile's (seeds 0-2, every 2,500 steps to 50,000, 10 episodes: 600), and a cell's final evaluation
+(seeds 0-2, 100 episodes from ``restart_seed(seed, FINAL_EVALUATION_STEP)``: 300), on both readings.
+``--schedules final`` measures one and keeps the others' floors in the file.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import platform
 from pathlib import Path
 
@@ -28,20 +29,16 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_cair  # noqa: F401  (registers the tasks)
 from sb3_cair.common.checkpoints import restart_seed
+from sb3_cair.common.evaluation import FINAL_EVALUATION_STEP, wilson_interval
 
-SCHEDULES = {"long": (range(5_000, 100_001, 5_000), 20), "env-learning": (range(2_500, 50_001, 2_500), 10)}
+SCHEDULES = {
+    "long": (range(5_000, 100_001, 5_000), 20),
+    "env-learning": (range(2_500, 50_001, 2_500), 10),
+    # a cell's final evaluation (benchmarks/final_eval.py, sb3_cair.train --final-eval-episodes): 100 episodes
+    "final": (range(FINAL_EVALUATION_STEP, FINAL_EVALUATION_STEP + 1), 100),
+}
 READINGS = {"A": "RobotPushMulti-v0", "B": "RobotPushMultiReach-v0"}
 BALL = ("is_success", "ever_at_goal", "ball_off_table")
-
-
-def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """The Wilson score interval of a proportion (95% by default)."""
-    if n == 0:
-        return (float("nan"), float("nan"))
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (centre - half, centre + half)
 
 
 def evaluation(env: DummyVecEnv, seed: int, episodes: int) -> dict[str, list[float]]:
@@ -71,7 +68,7 @@ def floor(env_id: str, seeds: list[int], steps: range, episodes: int) -> dict:
                 pooled[key] += found[key]
     env.close()
     n, hits = len(pooled["is_success"]), int(sum(pooled["is_success"]))
-    low, high = wilson(hits, n)
+    low, high = wilson_interval(hits, n)
     return {
         "episodes": n,
         "success_rate": hits / n,
@@ -88,7 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results" / "random_floor.json")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--schedules", nargs="+", choices=sorted(SCHEDULES), default=list(SCHEDULES),
+                        help="measure only these (the others' floors in --out are kept)")  # fmt: skip
     args = parser.parse_args(argv)
+    kept = json.loads(args.out.read_text())["floors"] if args.out.exists() and len(args.schedules) < len(SCHEDULES) else {}
     record: dict = {
         "command": "python benchmarks/random_floor.py"
         + (f" --seeds {' '.join(map(str, args.seeds))}" if args.seeds != [0, 1, 2] else ""),
@@ -96,12 +96,13 @@ def main(argv: list[str] | None = None) -> int:
         "seeds": args.seeds,
         "machine": f"{cpu_name()}, {platform.platform()}",
         "code": code_version(),
-        "floors": {},
+        "floors": kept,
     }
-    for schedule, (steps, episodes) in SCHEDULES.items():
+    for schedule in args.schedules:
+        steps, episodes = SCHEDULES[schedule]
         for reading, env_id in READINGS.items():
             result = floor(env_id, args.seeds, steps, episodes)
-            record["floors"][f"{schedule}, reading {reading}"] = {"env_id": env_id, **result}
+            record["floors"][f"{schedule}, reading {reading}"] = {"env_id": env_id, **result, "code": code_version()}
             low, high = result["wilson_95"]
             print(f"{schedule:13s} reading {reading}: {result['success_rate']:.3f} [{low:.3f}, {high:.3f}] over "
                   f"{result['episodes']} episodes; best evaluation {result['best_evaluation']:.2f}, best level of three "

@@ -56,6 +56,8 @@ class Run:
     alone: dict[str, np.ndarray] = field(default_factory=dict)
     # the learners' readings at each point (q_mean, ent_coef, teach_q_mean, teach_ent_coef), where recorded
     readings: dict[str, np.ndarray] = field(default_factory=dict)
+    # the final evaluation (final_evaluation.json: benchmarks/final_eval.py or --final-eval-episodes), where made
+    final: dict | None = None
 
 
 def processors_of(record: dict) -> tuple[str, ...]:
@@ -70,6 +72,12 @@ def _wall_clock(cell: Path, steps: np.ndarray) -> np.ndarray:
     ends, times = (np.asarray(x) for x in monitor_timeline(cell))
     index = np.searchsorted(ends, steps)  # the episode during which the run reached that step
     return np.where(index < len(times), times[np.minimum(index, len(times) - 1)], np.nan)
+
+
+def final_of(cell: Path) -> dict | None:
+    """A cell's final evaluation (``final_evaluation.json``: in its folder, or beside its model), if it has one."""
+    found = [cell / "final_evaluation.json", *sorted(cell.glob("logs/*/*/final_evaluation.json"))]
+    return next((json.loads(p.read_text()) for p in found if p.exists()), None)
 
 
 def load_runs(results: Path) -> list[Run]:
@@ -96,7 +104,7 @@ def load_runs(results: Path) -> list[Run]:
                 record.get("budget", {}).get("steps", int(steps[-1])), ball,
                 sum(s["seconds"] or 0.0 for s in record.get("sittings", [])) or record["wall_seconds"],
                 (record.get("load_average") or {}).get("mean"), threads_of(record["command"]), processors_of(record),
-                trust, alone, readings)
+                trust, alone, readings, final_of(cell))
         )  # fmt: skip
     return runs
 

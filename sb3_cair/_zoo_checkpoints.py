@@ -16,18 +16,22 @@ a run killed and resumed makes the same evaluations as one that ran through; ``-
 the last N checkpoints (the zoo keeps all). ``benchmarks/run.py`` runs its long cells this way.
 
 Evaluations use :class:`~sb3_cair.common.evaluation.InfoEvalCallback`: beside the success rate they record the
-entry's ``monitor_kwargs`` ``info_keywords`` (on Robot Push Multi, what happened to the ball).
+entry's ``monitor_kwargs`` ``info_keywords`` (on Robot Push Multi, what happened to the ball). With
+``--final-eval-episodes N`` (also ``sb3_cair.train``'s own), the trained model is evaluated once more at the end on
+N episodes no periodic evaluation plays (:func:`~sb3_cair.common.evaluation.final_evaluation`; for CAIR each learner
+alone too), written to ``final_evaluation.json`` beside the model: a success rate with a Wilson interval.
 """
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 from typing import Any
 
 from rl_zoo3.exp_manager import ExperimentManager
 from stable_baselines3.common.callbacks import CheckpointCallback
-from stable_baselines3.common.vec_env import VecEnv, VecNormalize
+from stable_baselines3.common.vec_env import VecEnv, VecNormalize, sync_envs_normalization
 
 from sb3_cair.common.checkpoints import (
     AtomicCheckpointCallback,
@@ -36,7 +40,7 @@ from sb3_cair.common.checkpoints import (
     reseed_for_restart,
     restart_seed,
 )
-from sb3_cair.common.evaluation import InfoEvalCallback
+from sb3_cair.common.evaluation import FINAL_EVALUATION_STEP, InfoEvalCallback, final_evaluation
 
 PREFIX = "rl_model"  # the zoo's name for its checkpoints
 
@@ -61,6 +65,8 @@ class CheckpointingExperimentManager(ExperimentManager):
     exact_resume: bool = False
     #: ``--keep-checkpoints``: how many checkpoints to keep (``None``: all, as the zoo)
     keep_checkpoints: int | None = None
+    #: ``--final-eval-episodes``: episodes of the final evaluation (0: none, as the zoo)
+    final_eval_episodes: int = 0
 
     def __init__(self, *args: Any, **kwargs: Any):
         super().__init__(*args, **kwargs)
@@ -140,3 +146,31 @@ class CheckpointingExperimentManager(ExperimentManager):
             super().learn(model)
         finally:
             model.__class__ = base
+
+    def save_trained_model(self, model: Any) -> None:
+        super().save_trained_model(model)
+        if self.final_eval_episodes:
+            write_final_evaluation(self, model)
+
+
+def write_final_evaluation(manager: CheckpointingExperimentManager, model: Any) -> Path:
+    """Evaluate the trained model on ``manager.final_eval_episodes`` fresh episodes (an eval env made as the zoo makes
+    its own, with the training env's normalization) and write ``final_evaluation.json`` beside the model."""
+    eval_env = manager.create_envs(1, eval_env=True, no_log=True)
+    if isinstance(eval_env, VecNormalize):
+        sync_envs_normalization(model.get_env(), eval_env)
+    keys = tuple((manager.monitor_kwargs or {}).get("info_keywords", ()))
+    found = final_evaluation(model, eval_env, manager.final_eval_episodes, seed=manager.seed or 0, info_keys=keys)
+    eval_env.close()
+    record = {
+        "episodes": manager.final_eval_episodes,
+        "resets": f"restart_seed({manager.seed or 0}, {FINAL_EVALUATION_STEP})",
+        "num_timesteps": int(model.num_timesteps),
+        "deterministic": True,
+        **found,
+    }
+    path = Path(manager.save_path) / "final_evaluation.json"
+    path.write_text(json.dumps(record, indent=1) + "\n")
+    shown = {name: round(r.get("success_rate", r["mean_return"]), 3) for name, r in found.items()}
+    print(f"Final evaluation ({manager.final_eval_episodes} episodes): {shown}; written to {path}")
+    return path

@@ -14,7 +14,9 @@ Every zoo flag keeps working; the only additions:
   keyword the wrapper does not take is a clear error;
 - ``--save-freq`` takes kill-safe checkpoints, and ``--trained-agent <checkpoint>`` resumes from one; with
   ``--exact-resume`` the resumed run makes the same steps and evaluations as one that ran through, and
-  ``--keep-checkpoints N`` keeps only the last N (see :mod:`sb3_cair._zoo_checkpoints`).
+  ``--keep-checkpoints N`` keeps only the last N (see :mod:`sb3_cair._zoo_checkpoints`);
+- ``--final-eval-episodes N`` evaluates the trained model once more on N episodes no periodic evaluation plays
+  (each CAIR learner alone too) and writes ``final_evaluation.json`` beside it, success with a Wilson interval.
 """
 
 from __future__ import annotations
@@ -31,6 +33,8 @@ import yaml
 
 import sb3_cair  # noqa: F401  (registers the tasks)
 from sb3_cair.cair import CAIR
+from sb3_cair.cair.cair import HANDOVER_OPTIONS
+from sb3_cair.experimental import HandoverCAIR
 from sb3_cair.tamer import DQNTAMER, DeepTAMER
 
 #: The hyperparameter files shipped with the package (the repository's top-level hyperparams/ points here).
@@ -82,13 +86,16 @@ def convert_cair_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     return hyperparams
 
 
-#: The package's algorithms under their zoo names (``--algo``).
-ALGORITHMS: dict[str, Any] = {"cair": CAIR, "dqn_tamer": DQNTAMER, "deep_tamer": DeepTAMER}
+#: The package's algorithms under their zoo names (``--algo``); ``cair_handover`` is CAIR with the hand-over options
+#: that lost (:mod:`sb3_cair.experimental`), read from CAIR's files.
+ALGORITHMS: dict[str, Any] = {"cair": CAIR, "cair_handover": HandoverCAIR, "dqn_tamer": DQNTAMER, "deep_tamer": DeepTAMER}
+#: The shipped file an algorithm's entries default to, where it is not ``<algo>.yml``
+CONF_OF = {"cair_handover": "cair"}
 
 
 def register_cair() -> None:
-    """Add ``cair``, ``dqn_tamer`` and ``deep_tamer`` to rl-zoo3's algorithm table, and CAIR to its optuna samplers
-    (idempotent)."""
+    """Add ``cair``, ``cair_handover``, ``dqn_tamer`` and ``deep_tamer`` to rl-zoo3's algorithm table, and CAIR to
+    its optuna samplers (idempotent)."""
     from rl_zoo3 import hyperparams_opt, utils
 
     utils.ALGOS.update(ALGORITHMS)  # the train, enjoy and exp_manager modules share this dict
@@ -131,7 +138,7 @@ def resolve_conf_file(algo: str, env_id: str, conf_file: str | None) -> str | No
             return conf_file  # a path the zoo will report missing, or a Python module it imports
         available = sorted(p.stem for p in HYPERPARAMS_DIR.glob("*.yml"))
         raise ValueError(f"No hyperparameter file {conf_file!r}: give a path or one of the shipped files {available}.")
-    shipped = HYPERPARAMS_DIR / f"{algo}.yml"
+    shipped = HYPERPARAMS_DIR / f"{CONF_OF.get(algo, algo)}.yml"
     if not shipped.exists():
         return None
     import rl_zoo3
@@ -178,11 +185,26 @@ def check_env_wrappers(conf_file: str, env_id: str) -> None:
             ) from None
 
 
+def check_handover_options(algo: str, conf_file: str | None, env_id: str, params: list[str]) -> None:
+    """``--algo cair`` with an option that left CAIR (``-params`` or the entry): a clear error saying where it went."""
+    if algo != "cair":
+        return
+    entry = load_yaml(Path(conf_file)).get(env_key(env_id)) if conf_file and conf_file.endswith((".yml", ".yaml")) else None
+    given = [p.split(":", 1)[0] for p in params] + (list(entry) if isinstance(entry, dict) else [])
+    moved = [name for name in dict.fromkeys(given) if name in HANDOVER_OPTIONS]
+    if moved:
+        raise ValueError(
+            f"{', '.join(moved)} lost in the benchmarks and left CAIR: train with --algo cair_handover (the same "
+            "entries; sb3_cair.experimental.HandoverCAIR) to use them."
+        )
+
+
 def _prepare_argv(argv: list[str], check_wrappers: bool) -> list[str]:
     parser = argparse.ArgumentParser(add_help=False)
     parser.add_argument("--algo", default="ppo")
     parser.add_argument("--env", default="CartPole-v1")
     parser.add_argument("-conf", "--conf-file", default=None)
+    parser.add_argument("-params", "--hyperparams", nargs="+", default=[])
     known, _ = parser.parse_known_args(argv)
     conf_file = resolve_conf_file(known.algo, known.env, known.conf_file)
     argv = list(argv)
@@ -194,6 +216,8 @@ def _prepare_argv(argv: list[str], check_wrappers: bool) -> list[str]:
             argv[argv.index(flag) + 1] = conf_file
         if check_wrappers:
             check_env_wrappers(conf_file, known.env)
+    if check_wrappers:
+        check_handover_options(known.algo, conf_file, known.env, known.hyperparams)
     return argv
 
 
@@ -210,13 +234,20 @@ def train(argv: list[str] | None = None) -> None:
     ours = argparse.ArgumentParser(prog="sb3_cair.train", add_help=False, allow_abbrev=False)
     ours.add_argument("--exact-resume", action="store_true")
     ours.add_argument("--keep-checkpoints", type=int, default=None)
+    ours.add_argument("--final-eval-episodes", type=int, default=0)
     options, rest = ours.parse_known_args(given)
     if options.keep_checkpoints is not None and options.keep_checkpoints < 1:
         ours.error(f"--keep-checkpoints must be at least 1 (or left out to keep all), got {options.keep_checkpoints}")
+    if options.final_eval_episodes < 0:
+        ours.error(f"--final-eval-episodes must be 0 (none) or more, got {options.final_eval_episodes}")
     manager = type(
         "CheckpointingExperimentManager",
         (CheckpointingExperimentManager,),
-        {"exact_resume": options.exact_resume, "keep_checkpoints": options.keep_checkpoints},
+        {
+            "exact_resume": options.exact_resume,
+            "keep_checkpoints": options.keep_checkpoints,
+            "final_eval_episodes": options.final_eval_episodes,
+        },
     )
     zoo_train_module.ExperimentManager = manager  # type: ignore[misc, assignment]
     sys.argv = [sys.argv[0], *_prepare_argv(rest, check_wrappers=True)]

@@ -7,6 +7,7 @@ import torch as th
 
 from sb3_cair import CAIR
 from sb3_cair.cair.policies import cair_blend
+from sb3_cair.experimental import HandoverCAIR
 from tests.conftest import SMALL, taught_pendulum
 
 
@@ -165,7 +166,7 @@ class StubCritic(th.nn.Module):
 
 
 def test_soft_q_filter_leaves_the_blend_to_an_unsure_critic_and_hands_over_to_a_sure_one():
-    model = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, trust_filter="soft_q", seed=0)
+    model = HandoverCAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, trust_filter="soft_q", seed=0)
     policy = model.policy
     obs = th.zeros(3, 3)
     mean_env = th.zeros(3, 1)
@@ -182,7 +183,7 @@ def test_soft_q_filter_leaves_the_blend_to_an_unsure_critic_and_hands_over_to_a_
     unsure = scale(10.0, (0.0, 50.0))  # twin critics 50 apart: a gap of 0.2 is within their doubt
     assert unsure[0] > 0.99 * 2 / (1 + np.exp(10 * np.tanh(1.0) / 50)) and unsure[1] == 1.0 and unsure[2] > 0.99
     with pytest.raises(ValueError, match="soft_q"):
-        CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, trust_filter="sof_q")
+        HandoverCAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, trust_filter="sof_q")
 
 
 def test_trust_follows_the_teachers_engagement():
@@ -195,7 +196,7 @@ def test_trust_follows_the_teachers_engagement():
         return (1 if step["n"] % 5 == 0 else 0) if step["n"] <= 300 else 0
 
     env = CallableTeacher(gym.make("Pendulum-v1"), teacher)
-    model = CAIR("MlpPolicy", env, policy_kwargs=SMALL, learning_starts=10_000, engagement_window=50, seed=0)
+    model = HandoverCAIR("MlpPolicy", env, policy_kwargs=SMALL, learning_starts=10_000, engagement_window=50, seed=0)
     model.learn(300)
     assert model.policy.engagement_scale == pytest.approx(1.0, abs=0.11)  # a sparse teacher at their own pace
     model.learn(30, reset_num_timesteps=False)
@@ -206,7 +207,7 @@ def test_trust_follows_the_teachers_engagement():
     assert th.equal(model.policy.trust(obs), th.zeros(1, 1))
     for bad in (0, -5, 2.5, True):
         with pytest.raises(ValueError, match="engagement_window"):
-            CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, engagement_window=bad)
+            HandoverCAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, engagement_window=bad)
     default = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL)
     assert default.engagement_window is None and default.policy.engagement_scale == 1.0
 
@@ -246,7 +247,7 @@ def test_the_teachers_consistency_with_a_sure_critic(feedback, consistent):
 
 
 def test_consistency_in_cair_an_untrained_critic_counts_little_saved_and_refused(tmp_path):
-    model = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, learning_starts=50, batch_size=32,
+    model = HandoverCAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, learning_starts=50, batch_size=32,
                  consistency_prior=20, seed=0)  # fmt: skip
     model.learn(80)  # 30 steps of updates: the critic's advantages are within its twins' spread almost everywhere
     consistency = model._consistency
@@ -255,10 +256,10 @@ def test_consistency_in_cair_an_untrained_critic_counts_little_saved_and_refused
     consistency.prior, consistency.agreed, consistency.counted = 1.0, 4, 7  # as if a sure critic had disagreed
     model.policy.consistency_scale = consistency.scale  # C = 5/8: scale 1/4
     model.save(tmp_path / "model")
-    loaded = CAIR.load(tmp_path / "model")
+    loaded = HandoverCAIR.load(tmp_path / "model")
     assert loaded.policy.consistency_scale == 0.25 and vars(loaded._consistency) == vars(consistency)
     for bad in (0, -1.0, float("inf"), "many", True):
         with pytest.raises(ValueError, match="consistency_prior"):
-            CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, consistency_prior=bad)
+            HandoverCAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, consistency_prior=bad)
     default = CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL)
     assert default.consistency_prior is None and default.policy.consistency_scale == 1.0

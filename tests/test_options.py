@@ -12,6 +12,7 @@ from torch import nn
 
 from sb3_cair import CAIR
 from sb3_cair.cair.policies import cair_blend
+from sb3_cair.experimental import HandoverCAIR
 from sb3_cair.teachers.base import CallableTeacher
 from tests.conftest import SMALL, InfoEnv, taught_pendulum
 
@@ -46,7 +47,7 @@ def test_defaults_are_the_papers():
 )
 def test_bad_option_values(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, **kwargs)
+        HandoverCAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, **kwargs)
 
 
 def test_squashed_trust_matches_formula_and_ignores_agreeing_saturated_means():
@@ -81,8 +82,8 @@ class _PreferCritic(nn.Module):
 @pytest.mark.parametrize("sign", [1.0, -1.0])
 def test_q_filter_follows_teach_only_where_env_critic_rates_it_higher(sign):
     env = taught_pendulum()
-    model = CAIR("MlpPolicy", env, kappa=0.8, trust_filter="q", policy_kwargs=SMALL, seed=1)
-    unfiltered = CAIR("MlpPolicy", env, kappa=0.8, policy_kwargs=SMALL, seed=1)
+    model = HandoverCAIR("MlpPolicy", env, kappa=0.8, trust_filter="q", policy_kwargs=SMALL, seed=1)
+    unfiltered = HandoverCAIR("MlpPolicy", env, kappa=0.8, policy_kwargs=SMALL, seed=1)
     unfiltered.policy.load_state_dict(model.policy.state_dict())
     with th.no_grad():
         for m in (model, unfiltered):
@@ -104,9 +105,10 @@ def test_q_filter_follows_teach_only_where_env_critic_rates_it_higher(sign):
 
 
 def test_trust_filter_survives_save_and_load(tmp_path):
-    model = CAIR("MlpPolicy", taught_pendulum(), trust_filter="q", trust="squashed", teach_bc_coef=0.4, policy_kwargs=SMALL)
+    model = HandoverCAIR("MlpPolicy", taught_pendulum(), trust_filter="q", trust="squashed", teach_bc_coef=0.4,
+                         policy_kwargs=SMALL)  # fmt: skip
     model.save(tmp_path / "m")
-    loaded = CAIR.load(tmp_path / "m")
+    loaded = HandoverCAIR.load(tmp_path / "m")
     assert loaded.policy.trust_filter == "q" and loaded.policy.trust_measure == "squashed"
     assert loaded.teach_bc_coef == 0.4
 
@@ -151,7 +153,7 @@ def test_teach_bc_on_taken_actions_pulls_teach_towards_every_action_of_its_buffe
     obs = np.random.default_rng(1).uniform(-1, 1, (32, 3)).astype(np.float32)
     ends = {}
     for actions in ("approved", "taken"):
-        model = CAIR("MlpPolicy", env, batch_size=64, teach_bc_coef=1.0, teach_bc_actions=actions, policy_kwargs=SMALL,
+        model = HandoverCAIR("MlpPolicy", env, batch_size=64, teach_bc_coef=1.0, teach_bc_actions=actions, policy_kwargs=SMALL,
                      seed=0)  # fmt: skip
         model.set_logger(configure(None, [""]))
         # half approved at 0.8, half disapproved at uniform(-1, 0): the mean of all of them is about 0.15
@@ -164,7 +166,7 @@ def test_teach_bc_on_taken_actions_pulls_teach_towards_every_action_of_its_buffe
     assert abs(ends["approved"] - 0.8) < 0.1, ends
     assert abs(ends["taken"] - 0.15) < 0.15, ends
     model.save(tmp_path / "taken")
-    assert CAIR.load(tmp_path / "taken").teach_bc_actions == "taken"
+    assert HandoverCAIR.load(tmp_path / "taken").teach_bc_actions == "taken"
 
 
 def test_env_bc_term_pulls_env_towards_the_buffers_actions_and_touches_nothing_else():
@@ -172,7 +174,7 @@ def test_env_bc_term_pulls_env_towards_the_buffers_actions_and_touches_nothing_e
     only Env's actor moves."""
     one_dim = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
     env = CallableTeacher(InfoEnv(info_fn=lambda t: {}, action_space=one_dim), lambda *a: -1)
-    model = CAIR("MlpPolicy", env, batch_size=64, env_bc_coef=1.0, policy_kwargs=SMALL, seed=0)
+    model = HandoverCAIR("MlpPolicy", env, batch_size=64, env_bc_coef=1.0, policy_kwargs=SMALL, seed=0)
     model.set_logger(configure(None, [""]))
     rng = np.random.default_rng(0)
     for _ in range(512):  # the blend took -0.7 everywhere (Teach's advice, say), whatever Env's actor would
@@ -203,18 +205,31 @@ def test_env_bc_term_pulls_env_towards_the_buffers_actions_and_touches_nothing_e
     ],
 )
 def test_optional_term_off_changes_nothing_and_on_runs_in_training(tmp_path, option, value, logged, moved):
-    def trained(**kwargs):
-        model = CAIR("MlpPolicy", taught_pendulum(), learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=0,
-                     **kwargs)  # fmt: skip
+    def trained(cls=HandoverCAIR, **kwargs):
+        model = cls("MlpPolicy", taught_pendulum(), learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=0,
+                    **kwargs)  # fmt: skip
         return model.learn(300)
 
-    default, off, on = trained(), trained(**{option: 0.0}), trained(**{option: value})
+    # HandoverCAIR with the option off trains as CAIR does, parameter for parameter
+    default, off, on = trained(CAIR), trained(**{option: 0.0}), trained(**{option: value})
     for name, param in default.policy.state_dict().items():
         assert th.equal(param, off.policy.state_dict()[name]), name
     assert logged in on.logger.name_to_value and logged not in default.logger.name_to_value
     assert not th.equal(moved(on), moved(default))
     on.save(tmp_path / "m")
-    assert getattr(CAIR.load(tmp_path / "m"), option) == value
+    assert getattr(HandoverCAIR.load(tmp_path / "m"), option) == value
+    with pytest.warns(UserWarning, match=f"trained with {option}=.*HandoverCAIR"):
+        CAIR.load(tmp_path / "m")  # CAIR would go on without the term: it says so
+
+
+@pytest.mark.parametrize("option", ["trust_filter", "engagement_window", "consistency_prior", "env_bc_coef",
+                                    "teach_bc_actions", "teach_cql_coef"])  # fmt: skip
+def test_the_options_that_lost_are_not_cairs(option):
+    from sb3_cair.cair.cair import HANDOVER_OPTIONS
+
+    with pytest.raises(TypeError, match=option):
+        CAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, **{option: HANDOVER_OPTIONS[option]})
+    HandoverCAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, **{option: HANDOVER_OPTIONS[option]})
 
 
 def test_bc_term_runs_in_training():
@@ -262,7 +277,7 @@ def test_conservative_term_lowers_teachs_critic_on_its_actors_actions_below_the_
     by steps on its critic only."""
     one_dim = gym.spaces.Box(-1.0, 1.0, (1,), np.float32)
     env = CallableTeacher(InfoEnv(info_fn=lambda t: {}, action_space=one_dim), lambda *a: -1)
-    model = CAIR("MlpPolicy", env, batch_size=64, teach_cql_coef=1.0, policy_kwargs=SMALL, seed=0)
+    model = HandoverCAIR("MlpPolicy", env, batch_size=64, teach_cql_coef=1.0, policy_kwargs=SMALL, seed=0)
     model.set_logger(configure(None, [""]))
     rng = np.random.default_rng(0)
     for _ in range(512):  # the blend took 0.9 everywhere, far from Teach's untrained actor (about 0)

@@ -42,3 +42,24 @@ def test_feedback_as_reward_is_the_teachers_signal_and_needs_a_teacher():
     bare.reset(seed=0)
     with pytest.raises(ValueError, match="around a teacher"):
         bare.step(bare.action_space.sample())
+
+
+def test_without_ball_rotation_drops_the_balls_angles_and_spin_and_nothing_else():
+    from sb3_cair.envs.observations import BALL_ROTATION, WithoutBallRotation
+
+    plain, wrapped = gym.make("RobotPushMultiReach-v0"), WithoutBallRotation(PushTeacher(gym.make("RobotPushMultiReach-v0")))
+    assert wrapped.observation_space.shape == (31,) and wrapped.observation_space.contains(wrapped.reset(seed=5)[0])
+    full, _ = plain.reset(seed=5)
+    kept = [i for i in range(37) if i not in BALL_ROTATION]
+    for _ in range(5):
+        action = plain.action_space.sample()
+        full, _, _, _, _ = plain.step(action)
+        obs, _, _, _, info = wrapped.step(action)
+        np.testing.assert_array_equal(obs, full[kept])  # the same simulation, the teacher still judging it
+        assert info["feedback"] in (-1, 0, 1)
+    goal = WithoutBallRotation(gym.make("RobotPushMultiReachGoal-v0"))
+    observation, _ = goal.reset(seed=5)
+    assert goal.observation_space["observation"].shape == (19,) and observation["desired_goal"].shape == (12,)
+    assert goal.observation_space.contains(observation)
+    with pytest.raises(ValueError, match="Robot Push Multi's observation"):
+        WithoutBallRotation(gym.make("Pendulum-v1"))

@@ -10,6 +10,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.save_util import save_to_pkl
 
 from sb3_cair import CAIR
+from sb3_cair.experimental import HandoverCAIR
 from tests.conftest import SMALL, taught_pendulum
 
 
@@ -276,7 +277,7 @@ def test_a_model_saved_by_the_previous_version_goes_on_where_it_was():
 
     saved = Path(__file__).parent / "data" / "cair_0_1_engagement.zip"
     env = CallableTeacher(gym.make("Pendulum-v1"), lambda o, a, r, no, t, i: 1)
-    model = CAIR.load(saved, env=env)
+    model = HandoverCAIR.load(saved, env=env)
     assert vars(model._teach_schedule) == {"per_feedback": 0.5, "added": 40, "added_at_update": 40, "credit": 0.0}
     engagement = model._engagement
     assert engagement is not None and (engagement.steps, engagement.spoken, engagement.recent_spoken) == (118, 40, 7)

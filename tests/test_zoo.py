@@ -242,6 +242,20 @@ def test_bad_teacher_path_and_kwargs_fail_before_training(tmp_path):
     assert result.returncode != 0 and "flip_chance" in result.stderr and "Log path" not in result.stdout
 
 
+def test_the_options_that_lost_train_as_cair_handover_and_cair_says_where_they_went(tmp_path):
+    params = ["-params", "env_bc_coef:0.4", "learning_starts:50", "batch_size:32"]
+    command = ["-m", "sb3_cair.train", "--algo", "cair", "--env", "RobotPushMultiReach-v0", "-n", "60", *params]
+    result = run(command, tmp_path, check=False)
+    assert result.returncode != 0 and "env_bc_coef lost in the benchmarks" in result.stderr
+    assert "--algo cair_handover" in result.stderr and not (tmp_path / "logs").exists()
+    train(tmp_path, "cair_handover", "RobotPushMultiReach-v0", *params, n=60)  # CAIR's entry, with the option
+    [saved] = tmp_path.glob("logs/cair_handover/RobotPushMultiReach-v0_1/RobotPushMultiReach-v0.zip")
+    from sb3_cair.experimental import HandoverCAIR
+
+    model = HandoverCAIR.load(saved, buffer_size=1, teach_buffer_size=1)
+    assert model.env_bc_coef == 0.4 and model.teach_bc_coef == 0.4  # (cair.yml's entry)
+
+
 def test_cair_without_teacher_gets_cairs_own_error(tmp_path):
     conf = tmp_path / "no_teacher.yml"
     conf.write_text("Pendulum-v1:\n  policy: MlpPolicy\n  n_timesteps: 100\n")

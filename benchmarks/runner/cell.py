@@ -45,6 +45,8 @@ class Cell:
                     "--keep-checkpoints", "1"]  # fmt: skip
             if resume_from is not None:
                 cmd += ["--trained-agent", resume_from]
+        if self.budget.final_episodes:
+            cmd += ["--final-eval-episodes", str(self.budget.final_episodes)]
         params = [*self.row.params, *self.params]
         if params:
             cmd += ["-params", *params]

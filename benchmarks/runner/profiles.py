@@ -63,10 +63,10 @@ NORMALIZE_OBS = "normalize:dict(norm_obs=True, norm_reward=False)"
 # them into its folder with --only, so that they sit beside its baselines (same seeds, steps, evaluations):
 #   python benchmarks/run.py quick --only bw/cair-seeable-qfilter bw/cair-seeable-bc
 ABLATION_ROWS = [
-    Row("bw", "cair-seeable-qfilter", "cair", "BipedalWalker-v3", "cair_paper", ("trust_filter:'q'",)),
+    Row("bw", "cair-seeable-qfilter", "cair_handover", "BipedalWalker-v3", "cair_paper", ("trust_filter:'q'",)),
     Row("bw", "cair-seeable-bc", "cair", "BipedalWalker-v3", "cair_paper", ("teach_bc_coef:0.4",)),
     Row("rpm", "cair-push-entauto", "cair", "RobotPushMulti-v0", "cair_paper", ("teach_ent_coef:'auto'",)),
-    Row("rpm", "cair-push-qfilter", "cair", "RobotPushMulti-v0", "cair_paper", ("trust_filter:'q'",)),
+    Row("rpm", "cair-push-qfilter", "cair_handover", "RobotPushMulti-v0", "cair_paper", ("trust_filter:'q'",)),
     Row("rpm", "cair-pg-entauto", "cair", "RobotPushMulti-v0", "cair_pg", ("teach_bc_coef:0.0", "teach_ent_coef:'auto'")),
     # The diagnosis of cair-pg (then cair-pg-bc; seed 0) found Teach's actor alone better than the blend (Env's
     # actor has learned nothing at 20k steps and pulls the blend away): the same with full trust allowed.
@@ -134,20 +134,27 @@ READING_B_TAMER_ROWS = [
 # Policy Shaping's consistency, HER relabelling for Env (the Dict variant, hyperparams/cair_her.yml) and n-step
 # returns for Env; on reading B (where CAIR learns) and on BipedalWalker-v3.
 HANDOVER_ROWS = [
-    Row("rpmb", "cair-push-softq", "cair", "RobotPushMultiReach-v0", "cair", ("trust_filter:'soft_q'",)),
-    Row("rpmb", "cair-push-consistency", "cair", "RobotPushMultiReach-v0", "cair", ("consistency_prior:100",)),
+    Row("rpmb", "cair-push-softq", "cair_handover", "RobotPushMultiReach-v0", "cair", ("trust_filter:'soft_q'",)),
+    Row("rpmb", "cair-push-consistency", "cair_handover", "RobotPushMultiReach-v0", "cair", ("consistency_prior:100",)),
     Row("rpmb", "cair-push-her", "cair", "RobotPushMultiReachGoal-v0", "cair_her"),
     Row("rpmb", "cair-push-nstep3", "cair", "RobotPushMultiReach-v0", "cair", ("n_steps:3",)),
-    Row("bw", "cair-seeable-softq", "cair", "BipedalWalker-v3", "cair", ("trust_filter:'soft_q'",)),
-    Row("bw", "cair-seeable-consistency", "cair", "BipedalWalker-v3", "cair", ("consistency_prior:100",)),
+    Row("bw", "cair-seeable-softq", "cair_handover", "BipedalWalker-v3", "cair", ("trust_filter:'soft_q'",)),
+    Row("bw", "cair-seeable-consistency", "cair_handover", "BipedalWalker-v3", "cair", ("consistency_prior:100",)),
     # Env kept near the buffer's actions (TD3+BC's term; 0.4 is TD3+BC's alpha 2.5, as teach_bc_coef's, fixed before
     # any run): against the divergence of Env's critic that RESULTS.md section 17 measured at the long budget
-    Row("rpmb", "cair-push-envbc", "cair", "RobotPushMultiReach-v0", "cair", ("env_bc_coef:0.4",)),
-    Row("bw", "cair-seeable-envbc", "cair", "BipedalWalker-v3", "cair", ("env_bc_coef:0.4",)),
+    Row("rpmb", "cair-push-envbc", "cair_handover", "RobotPushMultiReach-v0", "cair", ("env_bc_coef:0.4",)),
+    Row("bw", "cair-seeable-envbc", "cair_handover", "BipedalWalker-v3", "cair", ("env_bc_coef:0.4",)),
     # both learners kept near the actions the blend took (Teach's term on all of its buffer's actions instead of the
     # approved ones, at the shipped 0.4): section 17 found Teach's critic, too, rating its own actor's actions above
     # what they earn whenever success collapsed at the long budget
-    Row("rpmb", "cair-push-bcboth", "cair", "RobotPushMultiReach-v0", "cair", ("env_bc_coef:0.4", "teach_bc_actions:'taken'")),
+    Row(
+        "rpmb",
+        "cair-push-bcboth",
+        "cair_handover",
+        "RobotPushMultiReach-v0",
+        "cair",
+        ("env_bc_coef:0.4", "teach_bc_actions:'taken'"),
+    ),
     # Teach's horizon shortened (teach_gamma 0.9 instead of the reference code's 0.99, fixed before any run): a
     # teacher's +1/-1 judges the step it follows, and a shorter horizon bounds what Teach's critic can over-rate
     # (+-10 instead of +-100) and how far its bootstrap compounds it
@@ -155,19 +162,40 @@ HANDOVER_ROWS = [
     # Teach's critic kept from over-rating its own actor's actions (CQL's conservative term against the blend's
     # actions, weight 1: the scale of one step's feedback, fixed before any run), the remedy aimed at what section
     # 17 found at every collapse, without pulling Teach's actor to the blend's actions as bcboth did
-    Row("rpmb", "cair-push-cql1", "cair", "RobotPushMultiReach-v0", "cair", ("teach_cql_coef:1.0",)),
+    Row("rpmb", "cair-push-cql1", "cair_handover", "RobotPushMultiReach-v0", "cair", ("teach_cql_coef:1.0",)),
     # both learners' pathologies at once, each with the setting that fixed it alone (section 17: teach_gamma 0.9 kept
     # Teach's critic in range while Env's diverged; env_bc_coef 0.4 kept Env's while Teach's collapsed)
-    Row("rpmb", "cair-push-tgamma09-envbc", "cair", "RobotPushMultiReach-v0", "cair", ("teach_gamma:0.9", "env_bc_coef:0.4")),
+    Row(
+        "rpmb",
+        "cair-push-tgamma09-envbc",
+        "cair_handover",
+        "RobotPushMultiReach-v0",
+        "cair",
+        ("teach_gamma:0.9", "env_bc_coef:0.4"),
+    ),
     # the same two values on BipedalWalker-v3, where Env's critic diverged too (section 17: +5,782 at 100,000 steps)
     # and where the paper says CAIR is overtaken: one setting for both tasks, nothing tuned for this one
-    Row("bw", "cair-seeable-tgamma09-envbc", "cair", "BipedalWalker-v3", "cair", ("teach_gamma:0.9", "env_bc_coef:0.4")),
+    Row(
+        "bw",
+        "cair-seeable-tgamma09-envbc",
+        "cair_handover",
+        "BipedalWalker-v3",
+        "cair",
+        ("teach_gamma:0.9", "env_bc_coef:0.4"),
+    ),
     # a teacher who stops (hyperparams/cair_stops.yml: silent after 10,000 signals on reading B, 30,000 on
     # BipedalWalker-v3), with the paper's blend and with the trust following the teacher's engagement
     Row("rpmb", "cair-push-stops", "cair", "RobotPushMultiReach-v0", "cair_stops"),
-    Row("rpmb", "cair-push-stops-engagement", "cair", "RobotPushMultiReach-v0", "cair_stops", ("engagement_window:1000",)),
+    Row(
+        "rpmb",
+        "cair-push-stops-engagement",
+        "cair_handover",
+        "RobotPushMultiReach-v0",
+        "cair_stops",
+        ("engagement_window:1000",),
+    ),
     Row("bw", "cair-seeable-stops", "cair", "BipedalWalker-v3", "cair_stops"),
-    Row("bw", "cair-seeable-stops-engagement", "cair", "BipedalWalker-v3", "cair_stops", ("engagement_window:2000",)),
+    Row("bw", "cair-seeable-stops-engagement", "cair_handover", "BipedalWalker-v3", "cair_stops", ("engagement_window:2000",)),
 ]
 # Env learning from the blend's data (issue 49), each mechanism alone on the shipped CAIR entry, then together: LayerNorm
 # in both critics (RLPD), Teach's proposal in Env's TD target (IBRL), Env acting alone on a quarter of the training
@@ -218,6 +246,25 @@ LADDER_ROWS = [
       for name, teacher in (("push", "PushTeacher"), ("pg", "PushGoalTeacher"), ("goalpush", "GoalPushTeacher"))],
 ]  # fmt: skip
 
+# The observation, judged by the ladder (issue 50): without the ball's rotation and angular velocity
+# (sb3_cair.envs.observations.WithoutBallRotation, after the teacher) and with observations normalized (VecNormalize,
+# the zoo's normalize), each on SAC on the task's reward, SAC on the dense shaped reward and the env-learning
+# ablation's CAIR push row: a variant that learns better on every rung becomes a new task id.
+OBSERVATION_VARIANTS = {
+    "norot": ("sb3_cair.envs.observations.WithoutBallRotation",),
+    "norm": (),
+}
+OBSERVATION_ROWS = [
+    *[Row("rpmb", f"{base}-{variant}", algo, "RobotPushMultiReach-v0", algo,
+          (f"policy_kwargs:{SMALL}", f"env_wrapper:{[*teacher, *wrappers]!r}" if teacher or wrappers else "",
+           *(("normalize:True",) if variant == "norm" else ())))
+      for variant, wrappers in OBSERVATION_VARIANTS.items()
+      for base, algo, teacher in (("sac-small", "sac", []),
+                                  ("sac-small-dense", "sac", ["sb3_cair.envs.rewards.DenseShapedReward"]),
+                                  ("cair-push-small", "cair", ["sb3_cair.teachers.PushTeacher"]))],
+]  # fmt: skip
+OBSERVATION_ROWS = [Row(r.task, r.name, r.algo, r.env_id, r.conf, tuple(p for p in r.params if p)) for r in OBSERVATION_ROWS]
+
 STOPS = ("cair-push-stops", "cair-push-stops-engagement", "cair-seeable-stops", "cair-seeable-stops-engagement")
 
 # The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
@@ -233,6 +280,7 @@ class Budget:
     eval_freq: int
     eval_episodes: int
     checkpoint_every: int | None = None  # env steps between restart points (a multiple of eval_freq); None: none
+    final_episodes: int = 0  # episodes of the final evaluation at the end (--final-eval-episodes); 0: none
 
     def __post_init__(self) -> None:
         if self.checkpoint_every is not None and self.checkpoint_every % self.eval_freq:
@@ -416,6 +464,16 @@ PROFILES: dict[str, dict] = {
         "params": [],
         "folder": "env_learning",
     },
+    # The observation variants on three rungs of the ladder (issue 50), at its budget and in its folder, each cell
+    # ending with a final evaluation of 100 episodes. Not run yet: about 13 min a SAC cell and 30 a CAIR cell here,
+    # two at a time.
+    "ladder-observation": {
+        "seeds": [0, 1, 2],
+        "rows": [f"{r.task}/{r.name}" for r in OBSERVATION_ROWS],
+        "budgets": {"rpmb": Budget(50_000, 2_500, 10, 10_000, final_episodes=100)},
+        "params": [],
+        "folder": "env_learning",
+    },
     # The same on BipedalWalker-v3 at 50,000 steps (CAIR walks by 40,000 on every tuning seed): the shipped entry
     # ("el": rerun with the per-learner evaluations), each mechanism alone, and the zoo's SAC; into the same folder.
     # Not run yet: about 25 min a CAIR cell here (estimate).
@@ -447,5 +505,5 @@ RESERVED_SEEDS = {
 KNOWN_ROWS = {
     f"{r.task}/{r.name}": r
     for r in [*ROWS, *PAPER_ROWS, *ABLATION_ROWS, *NOISE_ROWS, *TAMER_ROWS, *READING_B_ROWS, *READING_B_TAMER_ROWS,
-              *HANDOVER_ROWS, *ENV_LEARNING_ROWS, *LADDER_ROWS, GOALPUSH_A_ROW]
+              *HANDOVER_ROWS, *ENV_LEARNING_ROWS, *LADDER_ROWS, *OBSERVATION_ROWS, GOALPUSH_A_ROW]
 }  # fmt: skip

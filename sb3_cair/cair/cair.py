@@ -46,15 +46,18 @@ from sb3_cair.cair.teach_update import (
     migrate_saved_state,
     setup_teach,
     teach_learner,
-    train_teach_conservative,
     train_towards_approved,
-    train_towards_taken,
 )
 from sb3_cair.cair.trust_factors import EngagementTrust, TeacherConsistency
 from sb3_cair.common.collect import FeedbackCollector, merge_policy_options, resolve_policy
 from sb3_cair.common.feedback import FEEDBACK_KEY
 
 SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
+
+#: The hand-over options that lost in the benchmarks, off in CAIR: :class:`sb3_cair.experimental.HandoverCAIR` takes
+#: them (the code they switch on is kept with Teach's update and the policy's blend).
+HANDOVER_OPTIONS: dict[str, Any] = dict(trust_filter=None, engagement_window=None, consistency_prior=None,
+                                        env_bc_coef=0.0, teach_bc_actions="approved", teach_cql_coef=0.0)  # fmt: skip
 
 
 class CAIR(FeedbackCollector, SAC):
@@ -76,8 +79,8 @@ class CAIR(FeedbackCollector, SAC):
     the authors' research code: learning rate 1e-3, gamma 0.99, a fixed entropy coefficient of 0.1 (their
     entropy weight 1 with reward scale 10), a buffer of 100_000 transitions.
 
-    Options marked "lost" below lost in the benchmarks (the documentation's "What was tried"): no shipped entry uses
-    them, and they leave the constructor with the choice of issue 49 (Env learning from the blend's data).
+    The hand-over options that lost in the benchmarks (the documentation's "What was tried") are not CAIR's:
+    :class:`sb3_cair.experimental.HandoverCAIR` takes them, to reproduce those results.
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy or a CAIRPolicy subclass)
     :param env: The environment to learn from (if registered in Gym, can be str). Its step ``info`` must carry
@@ -106,13 +109,6 @@ class CAIR(FeedbackCollector, SAC):
     :param trust: how the trust is measured: ``"kl"`` (the paper's KL divergence, default),
         ``"reference"`` (the authors' code, which divides by sigma instead of sigma^2) or ``"squashed"`` (the gap
         between the squashed means); see ``cair_blend``
-    :param trust_filter: ``None`` (default), ``"q"`` or ``"soft_q"``: a filter on the trust by Env's critic (lost)
-    :param engagement_window: ``None`` (default) or ``w`` steps: the trust follows the teacher's engagement (lost;
-        :class:`~sb3_cair.cair.trust_factors.EngagementTrust`)
-    :param consistency_prior: ``None`` (default) or ``n0 > 0``: the trust scaled by the teacher's consistency with Env
-        (lost; :class:`~sb3_cair.cair.trust_factors.TeacherConsistency`)
-    :param env_bc_coef: 0 (default, off) or the weight of TD3+BC's term on Env's actor (lost;
-        :func:`~sb3_cair.cair.teach_update.train_towards_taken`)
     :param teach_proposal_target: ``False`` (SAC's target, the paper's, default) or ``True``: Env's TD target
         bootstraps from the better, under Env's target critic, of Env's and Teach's actions at the next state (IBRL's
         target; not in the paper), so that Env's critic learns the value of following Teach where Teach is better;
@@ -129,10 +125,6 @@ class CAIR(FeedbackCollector, SAC):
     :param teach_bc_coef: weight of a term (not in the paper; 0, the default, turns it off) that pulls Teach's
         deterministic action towards the actions the teacher approved, on the scale of SAC's actor loss as in TD3+BC
         (its alpha 2.5 is ``teach_bc_coef`` 0.4); see :func:`~sb3_cair.cair.teach_update.train_towards_approved`
-    :param teach_bc_actions: ``"approved"`` (default) or ``"taken"`` (lost): the actions ``teach_bc_coef`` pulls Teach
-        towards, those the teacher approved or all those the blend took
-    :param teach_cql_coef: 0 (default, off) or the weight of CQL's term on Teach's critic (lost;
-        :func:`~sb3_cair.cair.teach_update.train_teach_conservative`)
     :param teach_updates_per_feedback: ``None`` (default, the paper's): Teach does as many gradient steps as
         Env. A number ``r > 0``: ``r`` gradient steps per feedback transition stored since its last update, so
         that a teacher who speaks on a tenth of the steps costs a tenth of Teach's updates
@@ -148,6 +140,8 @@ class CAIR(FeedbackCollector, SAC):
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
     """
 
+    #: whether the constructor takes HANDOVER_OPTIONS (HandoverCAIR's) and training applies them
+    takes_handover_options: ClassVar[bool] = False
     feedback_buffer_name: ClassVar[str] = "teach_buffer"
     feedback_learner: ClassVar[str] = "Teach learner"
 
@@ -210,10 +204,6 @@ class CAIR(FeedbackCollector, SAC):
         use_sde_at_warmup: bool = False,
         kappa: float = 0.9,
         trust: str = "kl",
-        trust_filter: str | None = None,
-        engagement_window: int | None = None,
-        consistency_prior: float | None = None,
-        env_bc_coef: float = 0.0,
         teach_proposal_target: bool = False,
         env_episode_share: float = 0.0,
         teach_learning_rate: float | Schedule = 1e-3,
@@ -221,8 +211,6 @@ class CAIR(FeedbackCollector, SAC):
         teach_gamma: float = 0.99,
         teach_ent_coef: str | float = 0.1,
         teach_bc_coef: float = 0.0,
-        teach_bc_actions: str = "approved",
-        teach_cql_coef: float = 0.0,
         teach_updates_per_feedback: float | None = None,
         feedback_key: str = FEEDBACK_KEY,
         feedback_horizon: int = 100,
@@ -238,16 +226,15 @@ class CAIR(FeedbackCollector, SAC):
         action_space = getattr(env, "action_space", None)
         if action_space is not None and not isinstance(action_space, spaces.Box):
             raise ValueError(f"CAIR needs a continuous (Box) action space, got {action_space}.")
-        blend = dict(kappa=kappa, trust=trust, trust_filter=trust_filter)
+        handover = {**HANDOVER_OPTIONS, **getattr(self, "_handover_given", {})}  # (HandoverCAIR's, before this)
+        blend = dict(kappa=kappa, trust=trust, trust_filter=handover.pop("trust_filter"))
         policy_kwargs = merge_policy_options("CAIR", policy_kwargs, blend)
         for name, value in blend.items():
             policy_kwargs[name] = BLEND_SETTINGS[name][1](value)
         teach_options = check_options(
             teach_learning_rate=teach_learning_rate, teach_buffer_size=teach_buffer_size, teach_gamma=teach_gamma,
-            teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef, teach_bc_actions=teach_bc_actions,
-            teach_cql_coef=teach_cql_coef, teach_updates_per_feedback=teach_updates_per_feedback,
-            engagement_window=engagement_window,
-            consistency_prior=consistency_prior, env_bc_coef=env_bc_coef,
+            teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef,
+            teach_updates_per_feedback=teach_updates_per_feedback, **handover,
         )  # fmt: skip
         env_options = check_env_learning_options(teach_proposal_target, env_episode_share)
         self._init_feedback(feedback_key, feedback_horizon)  # checked before SB3 builds anything
@@ -371,17 +358,12 @@ class CAIR(FeedbackCollector, SAC):
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         if self._env_episodes is not None:
             self._env_episodes.episodes_ended(dones)
-        if self._engagement is not None:  # (the mixin has validated every feedback value)
-            spoke = [info.get(self.feedback_key, 0) != 0 for info in infos]
-            self.policy.engagement_scale = self._engagement.update(spoke)
 
     def dump_logs(self) -> None:
         self._record_feedback_stats(self.logger)
         if self._trust_count > 0:
             self.logger.record("rollout/trust_mean", self._trust_sum / self._trust_count)
         self.logger.record("rollout/teach_buffer_size", self.teach_buffer.size())
-        if self.engagement_window is not None:
-            self.logger.record("rollout/trust_engagement", self.policy.engagement_scale)
         if self._env_episodes is not None and self._env_episodes.episodes > 0:
             self.logger.record("rollout/env_episodes", self._env_episodes.env_episodes / self._env_episodes.episodes)
         self._reset_rollout_stats()
@@ -392,15 +374,20 @@ class CAIR(FeedbackCollector, SAC):
     #: within this context, SAC's attributes are Teach's (and vice versa), and train/ logs are train/teach_
     _teach_learner = teach_learner
     #: Teach's actor steps on ``teach_bc_coef * mean|Q_teach| * ||pi_teach(s) - a||^2`` over approved transitions
-    #: (``teach_bc_actions='taken'``: over all of them)
     _train_teach_towards_approved = train_towards_approved
-    #: Env's actor steps on ``env_bc_coef * mean|Q_env| * ||pi_env(s) - a||^2`` over Env's buffer
-    _train_env_towards_taken = train_towards_taken
-    #: Teach's critic steps on ``teach_cql_coef * mean(Q_teach(s, a_pi) - Q_teach(s, a))`` over Teach's buffer
-    _train_teach_conservative = train_teach_conservative
 
     def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        # Env learner: SAC's update on the Env buffer (environment reward); with teach_proposal_target, on IBRL's target.
+        self._train_env(gradient_steps, batch_size)
+        # Teach learner: the same update on the feedback buffer, once it holds a batch.
+        if self.teach_buffer.size() < batch_size:
+            return
+        teach_steps = self._teach_schedule.steps(gradient_steps)  # teach_updates_per_feedback, else Env's count
+        if teach_steps > 0:
+            self._train_teach(teach_steps, batch_size)
+
+    def _train_env(self, gradient_steps: int, batch_size: int) -> None:
+        """Env learner: SAC's update on the Env buffer (environment reward); with teach_proposal_target, on IBRL's
+        target."""
         if self.teach_proposal_target:
             critic_target = self.critic_target
             self.critic_target = proposal = TeachProposalTarget(critic_target, self.teach_actor)  # type: ignore[assignment]
@@ -411,22 +398,13 @@ class CAIR(FeedbackCollector, SAC):
             self.logger.record("train/teach_proposal_share", proposal.last_teach_share)
         else:
             super().train(gradient_steps, batch_size)
-        if self.env_bc_coef > 0.0:
-            self._train_env_towards_taken(gradient_steps, batch_size)
-        if self._consistency is not None:  # the teacher's consistency with Env's critic after its update
-            self.policy.consistency_scale = self._consistency.update(self)
-            self.logger.record("train/teacher_consistency", self._consistency.consistency)
-        # Teach learner: the same update on the feedback buffer, once it holds a batch.
-        if self.teach_buffer.size() < batch_size:
-            return
-        teach_steps = self._teach_schedule.steps(gradient_steps)  # teach_updates_per_feedback, else Env's count
-        if teach_steps > 0:
-            with self._teach_learner():
-                super().train(teach_steps, batch_size)
-            if self.teach_cql_coef > 0.0:
-                self._train_teach_conservative(teach_steps, batch_size)
-            if self.teach_bc_coef > 0.0:
-                self._train_teach_towards_approved(teach_steps, batch_size)
+
+    def _train_teach(self, gradient_steps: int, batch_size: int) -> None:
+        """Teach learner: SAC's update on the feedback buffer (reward = feedback), then ``teach_bc_coef``'s term."""
+        with self._teach_learner():
+            super().train(gradient_steps, batch_size)
+        if self.teach_bc_coef > 0.0:
+            self._train_teach_towards_approved(gradient_steps, batch_size)
 
     def learn(self: SelfCAIR, total_timesteps: int, callback: MaybeCallback = None, log_interval: int = 4,
               tb_log_name: str = "CAIR", reset_num_timesteps: bool = True, progress_bar: bool = False,
@@ -460,6 +438,10 @@ class CAIR(FeedbackCollector, SAC):
             model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
         migrate_saved_state(model, blend)
         model._sync_blend_settings()
+        lost = [f"{k}={getattr(model, k)!r}" for k, off in HANDOVER_OPTIONS.items() if getattr(model, k, off) != off]
+        if lost and not cls.takes_handover_options:
+            warnings.warn(f"This model was trained with {', '.join(lost)}, which CAIR no longer applies in training: "
+                          "load it with sb3_cair.experimental.HandoverCAIR to go on with them.", stacklevel=2)  # fmt: skip
         return model
 
     def _excluded_save_params(self) -> list[str]:

@@ -35,6 +35,7 @@ by then (:meth:`InfoEvalCallback.resume`).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from contextlib import nullcontext
 from pathlib import Path
 from typing import Any
 
@@ -302,3 +303,66 @@ class InfoEvalCallback(EvalCallback):
             self.best_mean_reward = max(float(np.mean(r)) for r in self.evaluations_results)
             self.last_mean_reward = float(np.mean(self.evaluations_results[-1]))
         return n
+
+
+#: The step count whose restart seed seeds a run's final evaluation (``restart_seed(seed, FINAL_EVALUATION_STEP)``):
+#: far beyond any budget, so no periodic evaluation plays its episodes.
+FINAL_EVALUATION_STEP = 1_000_000_000
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of a proportion, ``successes`` of ``n`` (95% with the default ``z``)."""
+    if n == 0:
+        return (float("nan"), float("nan"))
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * float(np.sqrt(p * (1 - p) / n + z * z / (4 * n * n))) / (1 + z * z / n)
+    return (centre - half, centre + half)
+
+
+def final_evaluation(
+    model: Any, eval_env: Any, n_episodes: int = 100, seed: int | None = None, info_keys: Sequence[str] = ()
+) -> dict[str, dict[str, Any]]:
+    """
+    The final evaluation of a trained model: ``n_episodes`` deterministic episodes on ``eval_env`` (a VecEnv) from
+    resets seeded with ``restart_seed(seed, FINAL_EVALUATION_STEP)`` (``seed``: the model's where not given), which
+    no periodic evaluation of :class:`InfoEvalCallback` plays. For a policy of two learners (CAIR's), each learner's
+    actor alone is evaluated too, on the same resets.
+
+    Returns, per policy (``"policy"``: the model as it acts; ``"env"`` and ``"teach"``: each learner alone), the
+    episodes, their mean return and, where the env reports ``is_success``, the successes, the success rate and its
+    Wilson 95% interval (:func:`wilson_interval`, to 4 digits), and the mean of each of ``info_keys`` at the
+    episodes' last step.
+
+        >>> final = final_evaluation(model, eval_env, n_episodes=100)  # doctest: +SKIP
+        >>> final["policy"]["success_rate"], final["policy"]["wilson_95"]  # doctest: +SKIP
+    """
+    if n_episodes < 1:
+        raise ValueError(f"n_episodes must be at least 1, got {n_episodes}.")
+    reset_seed = restart_seed(model.seed if seed is None else seed, FINAL_EVALUATION_STEP)
+    learners = ("policy", *ALONE) if hasattr(model.policy, "acting_as") else ("policy",)
+    found: dict[str, dict[str, Any]] = {}
+    for learner in learners:
+        last_infos: list[dict[str, Any]] = []
+
+        def keep(locals_: dict[str, Any], globals_: dict[str, Any], kept: list[dict[str, Any]] = last_infos) -> None:
+            if locals_["done"]:
+                kept.append(locals_["info"])
+
+        fresh_physics(eval_env)
+        eval_env.seed(reset_seed)
+        with model.policy.acting_as(learner) if learner != "policy" else nullcontext():
+            returns, _ = evaluate_policy(
+                model, eval_env, n_eval_episodes=n_episodes, deterministic=True, return_episode_rewards=True,
+                callback=keep, warn=False,
+            )  # fmt: skip
+        result: dict[str, Any] = {"episodes": len(returns), "mean_return": float(np.mean(returns))}  # type: ignore[arg-type]
+        if last_infos and all("is_success" in info for info in last_infos):
+            hits = int(sum(float(info["is_success"]) for info in last_infos))
+            low, high = wilson_interval(hits, len(last_infos))
+            result.update(successes=hits, success_rate=hits / len(last_infos), wilson_95=[round(low, 4), round(high, 4)])
+        for key in info_keys:
+            if key != "is_success" and all(key in info for info in last_infos):
+                result[key] = float(np.mean([float(info[key]) for info in last_infos]))
+        found[learner] = result
+    return found

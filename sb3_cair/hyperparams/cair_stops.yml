@@ -1,9 +1,9 @@
 # CAIR with a teacher who stops: the shipped teacher of cair.yml until it has given a number of signals
-# (FeedbackBudget), then silence. For the hand-over to Env (engagement_window): the paper says CAIR "can learn an
+# (FeedbackBudget), then silence. For the hand-over to Env (engagement_window, which lost): the paper says CAIR "can learn an
 # optimal policy if a teacher stops engaging", which its blend does not do by itself (a silent teacher's Teach
 # keeps its trust). The same learners as cair.yml; only the teacher differs.
 #   python -m sb3_cair.train --algo cair --env RobotPushMultiReach-v0 -conf cair_stops
-#   python -m sb3_cair.train --algo cair --env BipedalWalker-v3 -conf cair_stops -params engagement_window:2000
+#   python -m sb3_cair.train --algo cair_handover --env BipedalWalker-v3 -conf cair_stops -params engagement_window:2000
 
 # Robot Push Multi, the push teacher (it speaks on every step): silent from step 10,000, the middle of the quick
 # profile's budget.
