@@ -106,22 +106,26 @@ def test_page_shows_frames_and_presses_land_on_the_transitions_the_credit_rule_n
 
 ATTACKER_PAGE = """<!doctype html><html><body><script>
 window.result = {ws: "pending", read: "pending"};
-const ws = new WebSocket("ws://127.0.0.1:%(port)d/ws");
+const ws = new WebSocket("ws://127.0.0.1:%(port)d%(base)s/ws");
 ws.onopen = () => { window.result.ws = "open"; ws.send(JSON.stringify({type: "stop_teaching"})); };
 ws.onerror = () => { window.result.ws = "refused"; };
-fetch("http://127.0.0.1:%(port)d/", {credentials: "include"})
+fetch("http://127.0.0.1:%(port)d%(base)s/", {credentials: "include"})
   .then((r) => r.text()).then(() => { window.result.read = "read"; }, () => { window.result.read = "blocked"; });
 </script></body></html>"""
 
 
-def _serve_attacker(port: int):
-    """Another web page in the same browser: same host (127.0.0.1, so the same site for cookies), another port."""
+def _serve_attacker(port: int, base: str):
+    """Another web page in the same browser: same host (127.0.0.1, so the same site for cookies), another port; it
+    knows the session's path (the worst case) but not its token. ``server.cookies`` keeps the Cookie header of each
+    request it gets."""
     import http.server
 
-    body = (ATTACKER_PAGE % {"port": port}).encode()
+    body = (ATTACKER_PAGE % {"port": port, "base": base}).encode()
+    cookies: list[str] = []
 
     class Handler(http.server.BaseHTTPRequestHandler):
         def do_GET(self):
+            cookies.append(self.headers.get("Cookie", ""))
             self.send_response(200)
             self.send_header("Content-Type", "text/html")
             self.end_headers()
@@ -131,6 +135,7 @@ def _serve_attacker(port: int):
             pass
 
     server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+    server.cookies = cookies  # type: ignore[attr-defined]
     threading.Thread(target=server.serve_forever, daemon=True).start()
     return server
 
@@ -145,7 +150,7 @@ def test_the_page_follows_the_server_survives_reloads_and_drops_and_other_pages_
     server = TeachingServer(source, task="Ticker: press good when the number goes up.")
     url = server.start()
     worker, stop = start_stepping(env, source)
-    attacker = _serve_attacker(server.port)
+    attacker = _serve_attacker(server.port, server.base)
     replacement = None
     try:
         with sync_playwright() as p:
@@ -164,6 +169,8 @@ def test_the_page_follows_the_server_survives_reloads_and_drops_and_other_pages_
             other.goto(f"http://127.0.0.1:{attacker.server_address[1]}/")
             other.wait_for_function("() => window.result.ws !== 'pending' && window.result.read !== 'pending'", timeout=10_000)
             assert other.evaluate("window.result") == {"ws": "refused", "read": "blocked"}
+            # and the session's cookie never reached that other server (cookies ignore ports; its path does not)
+            assert attacker.cookies and not any(server.token in sent for sent in attacker.cookies)
             assert source.teaching and any("foreign Origin" in why for why in server.rejected)
             other.close()
 
@@ -187,22 +194,25 @@ def test_the_page_follows_the_server_survives_reloads_and_drops_and_other_pages_
             page.wait_for_function("() => window.teachingPage.controls.paused === true")
             page.reload()
             page.wait_for_function("() => window.teachingPage.controls !== null")
-            assert "paused" in page.inner_text("#banner") and page.input_value("#pace") == "17"
+            assert "paused" in page.inner_text("#banner") and page.inner_text("#pace-value") == "17"
             page.keyboard.press(" ")
             page.wait_for_function("() => window.teachingPage.controls.paused === false")
             assert not source.paused and not page.is_visible("#banner")
 
-            # The keys give feedback whatever has the focus: the slider keeps its value.
-            page.eval_on_selector("#pace", "el => { el.value = 12; el.dispatchEvent(new Event('input')); }")
-            page.wait_for_function("() => window.teachingPage.controls.steps_per_second === 12")
-            pace = source.pace
-            page.focus("#pace")
+            # The pace moves a notch a press of a button or a key; a click on its value changes nothing. The keys give
+            # feedback whatever has the focus, and the pace stays.
+            page.click("#pace-value")
+            page.click("#slower")
+            page.wait_for_function("() => window.teachingPage.controls.steps_per_second === 15")
+            page.focus("#faster")
             for key in ("k", "ArrowUp", "j", "ArrowDown"):
                 page.keyboard.press(key)
+            page.keyboard.press("-")
+            page.wait_for_function("() => window.teachingPage.controls.steps_per_second === 12")
             page.focus("#pause")
             page.keyboard.press("k")
             page.wait_for_function("() => window.teachingPage.sent() === 5")  # (counted since the last reload)
-            assert source.pace == pace == 12 and not source.paused
+            assert source.pace == 12 and not source.paused
 
             # The connection drops (the server restarts on its port): the page reconnects with its cookie.
             server.stop()
@@ -233,14 +243,14 @@ def test_the_page_follows_the_server_survives_reloads_and_drops_and_other_pages_
         env.close()
         recorder.close()
     session = load_session(tmp_path / "session.jsonl")
-    # k in toggle mode, c; then the five keys pressed with the slider and a button focused (one page sent them all).
+    # k in toggle mode, c; then the five keys pressed with a pace button and the pause button focused (one page).
     assert [(p["mode"], p["value"]) for p in session.presses] == [("toggle", 1), ("toggle", 0)] + [
         ("press", v) for v in (1, 1, -1, -1, 1)
     ]
     assert len({p["client"] for p in session.presses[2:]}) == 1  # the reloaded page
     controls = [(c["control"], c["value"]) for c in session.controls]
     assert controls == [("mode", "toggle"), ("mode", "press"), ("pace", 17.0), ("pause", None), ("resume", None),
-                        ("pace", 12.0), ("stop_teaching", None)]  # fmt: skip
+                        ("pace", 15.0), ("pace", 12.0), ("stop_teaching", None)]  # fmt: skip
 
 
 @pytest.mark.expensive

@@ -42,34 +42,42 @@ def running():
 def test_page_needs_the_token_sets_it_as_a_strict_cookie_and_forbids_framing(running):
     server, _, _ = running
     own = {"Host": f"127.0.0.1:{server.port}"}
-    for path, headers in (("/", own), ("/?token=wrong", own), ("/?token=s3cr%C3%A9t", own),
-                          ("/", {**own, "Cookie": f"{server.cookie}=wrong"})):  # fmt: skip
+    base = server.base
+    assert base.startswith("/s/") and len(base) == 19 and server.url.endswith(f"{base}/?token=s3cret")
+    for path, headers in ((f"{base}/", own), (f"{base}/?token=wrong", own), (f"{base}/?token=s3cr%C3%A9t", own),
+                          (f"{base}/", {**own, "Cookie": f"{server.cookie}=wrong"}), ("/", own),
+                          ("/?token=wrong", own)):  # fmt: skip
         refused = _get(server, path, headers)
         assert refused.status == 403 and b"token" in refused.body, (path, headers)
         assert refused.getheader("X-Frame-Options") == "DENY"
-    page = _get(server, "/?token=s3cret", own)
+    # The address without the session's path, with the token: sent on to it (an address from before the path).
+    sent_on = _get(server, "/?token=s3cret", own)
+    assert sent_on.status == 303 and sent_on.getheader("Location") == f"{base}/?token=s3cret"
+    page = _get(server, f"{base}/?token=s3cret", own)
     assert page.status == 200 and b"teach the robot" in page.body
     cookie = page.getheader("Set-Cookie")
     assert cookie.startswith(f"{server.cookie}=s3cret;") and "HttpOnly" in cookie and "SameSite=strict" in cookie
+    assert f"Path={base}/" in cookie  # sent to this server's path only, not to every server on the machine
     assert page.getheader("X-Frame-Options") == "DENY"
     csp = page.getheader("Content-Security-Policy")
     assert "frame-ancestors 'none'" in csp and "script-src 'nonce-" in csp and "unsafe-inline" not in csp.split("style")[0]
     nonce = csp.split("'nonce-")[1].split("'")[0]
     assert f'<script nonce="{nonce}">'.encode() in page.body
-    again = _get(server, "/", {**own, "Cookie": f"{server.cookie}=s3cret"})  # a reload: the cookie alone
+    again = _get(server, f"{base}/", {**own, "Cookie": f"{server.cookie}=s3cret"})  # a reload: the cookie alone
     assert again.status == 200 and b"teach the robot" in again.body
     # DNS rebinding: another name for this address, with the right token, is still refused.
-    rebound = _get(server, "/?token=s3cret", {"Host": f"evil.example:{server.port}"})
+    rebound = _get(server, f"{base}/?token=s3cret", {"Host": f"evil.example:{server.port}"})
     assert rebound.status == 400 and rebound.getheader("X-Frame-Options") == "DENY"
-    assert _get(server, "/favicon.svg", own).getheader("Content-Type").startswith("image/svg+xml")
-    assert sum("page request" in why for why in server.rejected) == 4
+    for icon in ("/favicon.svg", f"{base}/favicon.svg"):
+        assert _get(server, icon, own).getheader("Content-Type").startswith("image/svg+xml")
+    assert sum("page request" in why for why in server.rejected) == 6
 
 
 def test_websocket_refuses_foreign_origin_foreign_host_no_token_and_wrong_token(running):
     from websockets.exceptions import InvalidStatus
 
     server, source, _ = running
-    url = f"http://127.0.0.1:{server.port}/"
+    url = f"http://127.0.0.1:{server.port}{server.base}/"
     own_origin = f"http://127.0.0.1:{server.port}"
     refusals = [
         ({"token": "s3cret", "origin": "http://evil.example"}, 403),  # another web page in the same browser

@@ -1,7 +1,8 @@
 """
-The teaching page and its server: a Starlette app (served by uvicorn in a background thread) with the page at ``/``
-and a websocket at ``/ws``. The websocket sends the session's controls (``{"type": "controls", "mode", "held",
-"paused", "steps_per_second", "teaching", "signals", "started", "task"}``) on connect and whenever they change, every
+The teaching page and its server: a Starlette app (served by uvicorn in a background thread) with the page at
+``<base>/`` and a websocket at ``<base>/ws`` (:attr:`TeachingServer.base`: the session's own path). The websocket
+sends the session's controls (``{"type": "controls", "mode", "held", "paused", "steps_per_second", "teaching",
+"signals", "started", "task"}``) on connect and whenever they change, every
 new frame (a JSON status line, then the JPEG bytes), and ``{"type": "ended"}`` when the run is over. It receives the person's
 messages (JSON objects):
 
@@ -29,6 +30,10 @@ Only the person's own page can talk to the server, whatever the address it liste
   ``HttpOnly``, ``SameSite=Strict`` cookie and the page removes it from the address bar, so reloads and reconnects
   use the cookie. Requests without the token (cookie or query) get HTTP 403 (websocket: refused before the
   handshake completes).
+- **The cookie stays with this server.** Browsers send a host's cookies to every port of it, so the page, its icon
+  and its websocket live under a path of their own (:attr:`TeachingServer.base`, ``/s/`` and a hash of the token),
+  and the cookie is scoped to that path: another server on this machine never receives it. ``/`` with the token
+  redirects there.
 - **Origin and Host checked.** A websocket whose ``Origin`` header is not the server's own origin is refused (other
   web pages open in the same browser cannot drive the session). Every request's ``Host`` must be one of the
   server's names (the loopback names, or the configured host), which stops DNS rebinding (HTTP 400).
@@ -44,6 +49,7 @@ By default the server listens on 127.0.0.1 only. Listening elsewhere needs ``all
 from __future__ import annotations
 
 import asyncio
+import hashlib
 import json
 import logging
 import secrets
@@ -170,19 +176,13 @@ class TeachingServer:
         from starlette.middleware import Middleware
         from starlette.middleware.trustedhost import TrustedHostMiddleware
         from starlette.requests import Request
-        from starlette.responses import HTMLResponse, PlainTextResponse, Response
+        from starlette.responses import HTMLResponse, Response
         from starlette.routing import Route, WebSocketRoute
         from starlette.websockets import WebSocket
 
         async def page(request: Request) -> Any:
-            where = request.client.host if request.client else "?"
             if not self._authorized(request.query_params.get("token"), request.cookies.get(self.cookie)):
-                self._reject(f"page request from {where}: no or wrong token")
-                return PlainTextResponse(
-                    "This teaching session needs its token: open the address the teaching command printed "
-                    "(http://...?token=...).",
-                    403,
-                )
+                return self._refused_page(request)
             nonce = secrets.token_urlsafe(12)
             html = page_html().replace("<script>", f'<script nonce="{nonce}">', 1)
             csp = (
@@ -191,7 +191,7 @@ class TeachingServer:
                 "frame-ancestors 'none'; base-uri 'none'; form-action 'none'"
             )
             response = HTMLResponse(html, headers={"Content-Security-Policy": csp})
-            response.set_cookie(self.cookie, self.token, httponly=True, samesite="strict", path="/")
+            response.set_cookie(self.cookie, self.token, httponly=True, samesite="strict", path=f"{self.base}/")
             return response
 
         async def favicon(request: Request) -> Any:
@@ -234,9 +234,30 @@ class TeachingServer:
                 if not self.clients and self.source.held != 0:
                     asyncio.get_running_loop().call_later(self.hold_grace, self._clear_if_nobody_watches)
 
-        routes = [Route("/", page), Route("/favicon.svg", favicon), WebSocketRoute("/ws", websocket)]
+        routes = [Route("/", self._root), Route("/favicon.svg", favicon), Route(f"{self.base}/", page),
+                  Route(f"{self.base}/favicon.svg", favicon), WebSocketRoute(f"{self.base}/ws", websocket)]  # fmt: skip
         app = Starlette(routes=routes, middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=self.allowed_hosts)])
         return SecurityHeaders(app)
+
+    async def _root(self, request: Any) -> Any:
+        """The address without the session's path: sent on to it with the token, else refused."""
+        from starlette.responses import RedirectResponse
+
+        token = request.query_params.get("token")
+        if not self._authorized(token):
+            return self._refused_page(request)
+        return RedirectResponse(f"{self.base}/?token={token}", status_code=303)
+
+    def _refused_page(self, request: Any) -> Any:
+        """HTTP 403 for a page request without the token, the rejection logged."""
+        from starlette.responses import PlainTextResponse
+
+        where = request.client.host if request.client else "?"
+        self._reject(f"page request from {where}: no or wrong token")
+        return PlainTextResponse(
+            "This teaching session needs its token: open the address the teaching command printed (http://...?token=...).",
+            403,
+        )
 
     def _clear_if_nobody_watches(self) -> None:
         if not self.clients and self.source.held != 0:
@@ -246,6 +267,12 @@ class TeachingServer:
     def cookie(self) -> str:
         """The name of the cookie that carries the token (one per port)."""
         return f"{COOKIE}_{self.port}"
+
+    @property
+    def base(self) -> str:
+        """The path the page, its icon and its websocket live under, the cookie's path: ``/s/`` and 16 hex digits of
+        the token's SHA-256 (a server given the same token serves the same path, so a reloaded page finds it)."""
+        return "/s/" + hashlib.sha256(self.token.encode()).hexdigest()[:16]
 
     def _authorized(self, *candidates: Any) -> bool:
         return any(token_matches(candidate, self.token) for candidate in candidates)
@@ -366,7 +393,7 @@ class TeachingServer:
         host = self.host if is_loopback(self.host) or self.host not in ("0.0.0.0", "::") else socket.gethostname()
         if ":" in host:
             host = f"[{host}]"
-        return f"http://{host}:{self.port}/?token={self.token}"
+        return f"http://{host}:{self.port}{self.base}/?token={self.token}"
 
     def start(self, timeout: float = 10.0) -> str:
         """Serve in a background thread; returns :attr:`url` once the server listens."""
