@@ -31,6 +31,13 @@ from sb3_cair.common.evaluation import wilson_interval
 POLICIES = (("blend", "CAIR (blend)"), ("env", "Env alone"), ("teach", "Teach alone"))
 
 
+def schedule_of(runs: list[Run]) -> str:
+    """The random_floor.py schedule whose resets these runs' evaluations played: the env-learning profile's (every
+    2,500 steps) or the long one's (every 5,000, as env-learning-100k)."""
+    gaps = {int(np.diff(r.steps[:2])[0]) for r in runs if len(r.steps) > 1}
+    return "long" if gaps == {5_000} else "env-learning"
+
+
 def curve(run: Run, policy: str) -> np.ndarray | None:
     """A run's metric for one policy at each evaluation: the blend's is the run's own (SAC's too)."""
     return run.values if policy == "blend" else run.alone.get(policy)
@@ -168,7 +175,7 @@ def plot(task: str, rows: dict[str, list[Run]], sac_name: str, out: Path) -> str
         if sac:
             m = min(n, *(len(r.steps) for r in sac))
             ax.plot(steps[:m], np.mean([r.values[:m] for r in sac], axis=0), "k--", label="SAC")
-        floor = random_floor(task, "env-learning")
+        floor = random_floor(task, schedule_of(runs))
         if floor is not None:
             ax.axhline(floor[0], color="grey", lw=1, ls=":", label="random policy")
         ax.set_title(name, fontsize=9)

@@ -455,6 +455,27 @@ PROFILES: dict[str, dict] = {
         "params": [],
         "folder": "env_learning",
     },
+    # The same ablation at 100,000 steps (issue 49 item 3's second budget), for the rows that kept Env's critic in
+    # range at 50,000 (LayerNorm, Env's episodes, both) beside the shipped row and SAC; evaluations as the long
+    # profile's (every 5,000 over 20: random_floor.py's "long" resets), a final evaluation of 100 episodes. Not run
+    # yet: about 60-70 min a CAIR cell and 26 a SAC cell here, two at a time; checkpoints every 10,000 steps (a cell
+    # resumes on the same machine).
+    "env-learning-100k": {
+        "seeds": [0, 1, 2],
+        "rows": [
+            f"rpmb/{name}"
+            for name in (
+                "cair-push-small",
+                "sac-small",
+                "cair-push-small-ln",
+                "cair-push-small-jsrl",
+                "cair-push-small-ln-jsrl",
+            )
+        ],
+        "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000, final_episodes=100)},
+        "params": [],
+        "folder": "env_learning_100k",
+    },
     # The learnability ladder (issue 50) at the env-learning ablation's budget, in its folder beside sac-small and the
     # CAIR rows. Not run yet: about 12 min a cell here, two at a time.
     "ladder": {
