@@ -53,8 +53,8 @@ def test_kappa_out_of_range(kappa):
 
 
 def test_unknown_trust_option():
-    with pytest.raises(ValueError, match="trust"):
-        CAIR("MlpPolicy", taught_pendulum(), trust="cosine")
+    with pytest.raises(ValueError, match="trust_measure must be one of"):
+        CAIR("MlpPolicy", taught_pendulum(), trust_measure="cosine")
 
 
 @pytest.mark.parametrize(

@@ -64,7 +64,7 @@ def _policy_pieces(model, obs):
 @pytest.mark.parametrize("trust", ["kl", "reference"])
 def test_predict_and_trust_use_the_blend(trust):
     env = taught_pendulum()
-    model = CAIR("MlpPolicy", env, kappa=0.8, trust=trust, policy_kwargs=SMALL, seed=1)
+    model = CAIR("MlpPolicy", env, kappa=0.8, trust_measure=trust, policy_kwargs=SMALL, seed=1)
     # Make the two actors disagree a lot (fresh networks are nearly identical in output scale).
     with th.no_grad():
         model.teach_actor.mu.bias.fill_(1.5)

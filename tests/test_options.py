@@ -105,7 +105,7 @@ def test_q_filter_follows_teach_only_where_env_critic_rates_it_higher(sign):
 
 
 def test_trust_filter_survives_save_and_load(tmp_path):
-    model = HandoverCAIR("MlpPolicy", taught_pendulum(), trust_filter="q", trust="squashed", teach_bc_coef=0.4,
+    model = HandoverCAIR("MlpPolicy", taught_pendulum(), trust_filter="q", trust_measure="squashed", teach_bc_coef=0.4,
                          policy_kwargs=SMALL)  # fmt: skip
     model.save(tmp_path / "m")
     loaded = HandoverCAIR.load(tmp_path / "m")

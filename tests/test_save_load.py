@@ -1,6 +1,8 @@
 """Save/load keeps both learners, their optimizers and entropy coefficients; replay buffers keep both buffers."""
 
 import pickle
+import warnings
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -10,6 +12,7 @@ from stable_baselines3 import SAC
 from stable_baselines3.common.save_util import save_to_pkl
 
 from sb3_cair import CAIR
+from sb3_cair.cair.policies import cair_blend
 from sb3_cair.experimental import HandoverCAIR
 from tests.conftest import SMALL, taught_pendulum
 
@@ -25,7 +28,7 @@ def test_save_load_round_trip(tmp_path, teach_ent_coef):
         "MlpPolicy",
         env,
         kappa=0.7,
-        trust="reference",
+        trust_measure="reference",
         teach_ent_coef=teach_ent_coef,
         teach_gamma=0.95,
         learning_starts=50,
@@ -131,7 +134,7 @@ def test_blend_settings_set_on_the_policy_are_saved(tmp_path):
 def test_load_applies_blend_settings(tmp_path, how):
     env = taught_pendulum()
     CAIR("MlpPolicy", env, policy_kwargs=SMALL, seed=0).save(tmp_path / "cair")
-    settings = dict(kappa=0.2, trust="reference", trust_filter="q")
+    settings = dict(kappa=0.2, trust_measure="reference", trust_filter="q")
     if how == "keyword":
         loaded = CAIR.load(tmp_path / "cair", env=env, **settings)
     else:
@@ -151,8 +154,8 @@ def test_load_refuses_bad_blend_settings_before_loading(tmp_path):
     CAIR("MlpPolicy", env, policy_kwargs=SMALL).save(tmp_path / "cair")
     with pytest.raises(ValueError, match="kappa must be in"):
         CAIR.load(tmp_path / "cair", env=env, kappa=1.5)
-    with pytest.raises(ValueError, match="trust must be one of"):
-        CAIR.load(tmp_path / "cair", env=env, trust="mine")
+    with pytest.raises(ValueError, match="trust_measure must be one of"):
+        CAIR.load(tmp_path / "cair", env=env, trust_measure="mine")
     with pytest.raises(ValueError, match="two values for kappa"):
         CAIR.load(tmp_path / "cair", env=env, kappa=0.2, custom_objects={"kappa": 0.3})
 
@@ -162,7 +165,7 @@ def test_conflicting_blend_settings_are_refused():
     with pytest.raises(ValueError, match="disagree"):
         CAIR("MlpPolicy", env, kappa=0.2, policy_kwargs=dict(kappa=0.9))
     with pytest.raises(ValueError, match="disagree"):
-        CAIR("MlpPolicy", env, policy_kwargs=dict(trust="reference"))
+        CAIR("MlpPolicy", env, policy_kwargs=dict(trust_measure="reference"))
     model = CAIR("MlpPolicy", env, kappa=0.4, policy_kwargs=dict(kappa=0.4, **SMALL))  # the same value twice is fine
     assert model.kappa == 0.4
 
@@ -286,3 +289,26 @@ def test_a_model_saved_by_the_previous_version_goes_on_where_it_was():
     assert not any(name.startswith(("_teach_added", "_teach_update_credit", "_engagement_")) for name in vars(model))
     model.learn(30, reset_num_timesteps=False)  # and it trains on
     assert model._teach_schedule.added == 70 and engagement.steps == 148
+
+
+def test_trust_is_renamed_trust_measure_and_the_old_name_works_with_a_warning(tmp_path):
+    env = taught_pendulum()
+    with pytest.warns(FutureWarning, match="trust is renamed trust_measure"):
+        model = CAIR("MlpPolicy", env, trust="reference", policy_kwargs=SMALL)
+    assert model.policy.trust_measure == "reference" and callable(model.trust)
+    with pytest.raises(ValueError, match="give trust_measure only"):
+        CAIR("MlpPolicy", env, trust="reference", trust_measure="squashed", policy_kwargs=SMALL)
+    model.save(tmp_path / "m")
+    with pytest.warns(FutureWarning, match="CAIR.load: trust is renamed"):
+        loaded = CAIR.load(tmp_path / "m", env=env, trust="squashed")
+    assert loaded.policy.trust_measure == "squashed"
+    with pytest.warns(FutureWarning, match="cair_blend: trust is renamed"):
+        _, old = cair_blend(th.zeros(2, 1), th.ones(2, 1), th.ones(2, 1), 0.9, trust="reference")
+    _, new = cair_blend(th.zeros(2, 1), th.ones(2, 1), th.ones(2, 1), 0.9, "reference")
+    assert th.equal(old, new)
+    # a model saved before the rename (its policy_kwargs say "trust") loads without a warning and keeps its measure
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FutureWarning)
+        old_model = HandoverCAIR.load(Path(__file__).parent / "data" / "cair_0_1_engagement.zip", env=env)
+    assert old_model.policy.trust_measure == "kl" and "trust" not in old_model.policy_kwargs
+    assert "trust" not in vars(old_model) and callable(old_model.trust)

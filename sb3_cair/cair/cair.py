@@ -31,11 +31,13 @@ from stable_baselines3.sac import SAC
 from sb3_cair.cair.env_learning import EnvEpisodes, TeachProposalTarget, check_env_learning_options
 from sb3_cair.cair.policies import (
     BLEND_SETTINGS,
+    OLD_TRUST_MEASURE,
     CAIRPolicy,
     CnnPolicy,
     MlpPolicy,
     MultiInputPolicy,
     pop_blend_settings,
+    renamed_trust_measure,
     validate_kappa,
 )
 from sb3_cair.cair.teach_update import (
@@ -106,9 +108,10 @@ class CAIR(FeedbackCollector, SAC):
     :param use_sde_at_warmup: Whether to use gSDE instead of uniform sampling during the warm up phase
     :param kappa: the maximum trust put in the teacher's policy, in [0, 1] (0.9 in the reference code);
         ``kappa=0`` acts exactly as the Env actor
-    :param trust: how the trust is measured: ``"kl"`` (the paper's KL divergence, default),
+    :param trust_measure: how the trust is measured: ``"kl"`` (the paper's KL divergence, default),
         ``"reference"`` (the authors' code, which divides by sigma instead of sigma^2) or ``"squashed"`` (the gap
         between the squashed means); see ``cair_blend``
+    :param trust: the old name of ``trust_measure`` (a ``FutureWarning``; it goes in the next release)
     :param teach_proposal_target: ``False`` (SAC's target, the paper's, default) or ``True``: Env's TD target
         bootstraps from the better, under Env's target critic, of Env's and Teach's actions at the next state (IBRL's
         target; not in the paper), so that Env's critic learns the value of following Teach where Teach is better;
@@ -203,7 +206,7 @@ class CAIR(FeedbackCollector, SAC):
         sde_sample_freq: int = -1,
         use_sde_at_warmup: bool = False,
         kappa: float = 0.9,
-        trust: str = "kl",
+        trust_measure: str = "kl",
         teach_proposal_target: bool = False,
         env_episode_share: float = 0.0,
         teach_learning_rate: float | Schedule = 1e-3,
@@ -221,13 +224,18 @@ class CAIR(FeedbackCollector, SAC):
         seed: int | None = None,
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
+        trust: str | None = None,
     ):
         policy_class = resolve_policy("CAIR", policy, self.policy_aliases, CAIRPolicy, "SAC")
         action_space = getattr(env, "action_space", None)
         if action_space is not None and not isinstance(action_space, spaces.Box):
             raise ValueError(f"CAIR needs a continuous (Box) action space, got {action_space}.")
         handover = {**HANDOVER_OPTIONS, **getattr(self, "_handover_given", {})}  # (HandoverCAIR's, before this)
-        blend = dict(kappa=kappa, trust=trust, trust_filter=handover.pop("trust_filter"))
+        measure = {"trust": trust, "trust_measure": None if trust_measure == "kl" else trust_measure}
+        renamed_trust_measure(measure, "CAIR")
+        blend = dict(kappa=kappa, trust_measure=measure["trust_measure"] or "kl", trust_filter=handover.pop("trust_filter"))
+        policy_kwargs = dict(policy_kwargs or {})
+        renamed_trust_measure(policy_kwargs, "CAIR's policy_kwargs")
         policy_kwargs = merge_policy_options("CAIR", policy_kwargs, blend)
         for name, value in blend.items():
             policy_kwargs[name] = BLEND_SETTINGS[name][1](value)
@@ -280,6 +288,8 @@ class CAIR(FeedbackCollector, SAC):
     # ------------------------------------------------------------------ setup
 
     def _setup_model(self) -> None:
+        if OLD_TRUST_MEASURE in self.policy_kwargs:  # a model saved before the rename, loading
+            self.policy_kwargs["trust_measure"] = self.policy_kwargs.pop(OLD_TRUST_MEASURE)
         super()._setup_model()
         setup_teach(self)
         episodes = getattr(self, "_env_episodes", None)  # (a loaded model's, as saved)
@@ -427,7 +437,7 @@ class CAIR(FeedbackCollector, SAC):
         Load a model saved by :meth:`save` (SB3's ``load``; the file is a zip archive holding a pickle:
         load only files you trust).
 
-        ``kappa``, ``trust`` and ``trust_filter``, as keywords or in ``custom_objects``, are validated and applied
+        ``kappa``, ``trust_measure`` and ``trust_filter``, as keywords or in ``custom_objects``, are validated and applied
         to the loaded policy (rl-zoo3's ``--trained-agent`` passes the YAML's values this way), so that training
         continues with them; other keywords act as in SB3.
         """

@@ -4,6 +4,7 @@ CAIR policies: SAC's policy plus a second actor-critic (Teach), and the trust bl
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
@@ -36,11 +37,30 @@ def validate_kappa(kappa: Any) -> float:
     return value
 
 
-def validate_trust(trust: Any) -> str:
-    """Return ``trust`` if it is one of :data:`TRUST_OPTIONS`, else raise ``ValueError``."""
-    if trust not in TRUST_OPTIONS:
-        raise ValueError(f"trust must be one of {TRUST_OPTIONS}, got {trust!r}.")
-    return trust
+def validate_trust_measure(trust_measure: Any) -> str:
+    """Return ``trust_measure`` if it is one of :data:`TRUST_OPTIONS`, else raise ``ValueError``."""
+    if trust_measure not in TRUST_OPTIONS:
+        raise ValueError(f"trust_measure must be one of {TRUST_OPTIONS}, got {trust_measure!r}.")
+    return trust_measure
+
+
+#: the old name of ``trust_measure`` (constructor, ``CAIR.load`` and policy keywords), accepted with a warning
+OLD_TRUST_MEASURE = "trust"
+
+
+def renamed_trust_measure(given: dict[str, Any], where: str) -> None:
+    """Move ``trust`` (the old name of the measure) in ``given`` to ``trust_measure``, with a ``FutureWarning``; both,
+    with different values, is a ``ValueError``."""
+    if OLD_TRUST_MEASURE not in given:
+        return
+    old = given.pop(OLD_TRUST_MEASURE)
+    if old is None:
+        return
+    if given.get("trust_measure") not in (None, old):
+        raise ValueError(f"{where} got trust={old!r} and trust_measure={given['trust_measure']!r}: give trust_measure only.")
+    warnings.warn(f"{where}: trust is renamed trust_measure (how the trust is measured); trust={old!r} works for one "
+                  "more release.", FutureWarning, stacklevel=3)  # fmt: skip
+    given["trust_measure"] = old
 
 
 def validate_trust_filter(trust_filter: Any) -> str | None:
@@ -75,7 +95,7 @@ def twin_advantage(
 #: ``CAIR.load`` applies them to the policy instead of SB3's attribute update; ``save`` writes the policy's values.
 BLEND_SETTINGS = {
     "kappa": ("kappa", validate_kappa),
-    "trust": ("trust_measure", validate_trust),
+    "trust_measure": ("trust_measure", validate_trust_measure),
     "trust_filter": ("trust_filter", validate_trust_filter),
 }
 
@@ -85,6 +105,7 @@ def pop_blend_settings(*sources: dict[str, Any]) -> dict[str, Any]:
     the same setting given twice with different values is refused."""
     blend: dict[str, Any] = {}
     for source in sources:
+        renamed_trust_measure(source, "CAIR.load")
         for name in BLEND_SETTINGS:
             if name in source:
                 value = source.pop(name)
@@ -99,24 +120,26 @@ def cair_blend(
     std_env: th.Tensor,
     mean_teach: th.Tensor,
     kappa: float,
-    trust: str = "kl",
+    trust_measure: str = "kl",
     trust_scale: th.Tensor | float | None = None,
+    *,
+    trust: str | None = None,
 ) -> tuple[th.Tensor, th.Tensor]:
     """
     The CAIR blend of the Env and Teach policies, per action dimension ``i``::
 
-        KL_i    = (mu_teach_i - mu_env_i)^2 / (2 sigma_env_i^2)      # trust="kl"
-        KL_i    = (mu_teach_i - mu_env_i)^2 / (2 sigma_env_i)        # trust="reference"
-        KL_i    = (tanh(mu_teach_i) - tanh(mu_env_i))^2 / (2 sigma_env_i^2)   # trust="squashed"
+        KL_i    = (mu_teach_i - mu_env_i)^2 / (2 sigma_env_i^2)      # trust_measure="kl"
+        KL_i    = (mu_teach_i - mu_env_i)^2 / (2 sigma_env_i)        # trust_measure="reference"
+        KL_i    = (tanh(mu_teach_i) - tanh(mu_env_i))^2 / (2 sigma_env_i^2)   # trust_measure="squashed"
         delta_i = min(max(tanh(KL_i), 0), kappa) * scale            # scale = trust_scale, 1 by default
         mu_i    = delta_i mu_teach_i + (1 - delta_i) mu_env_i
 
     and the acting distribution is ``Normal(mu, sigma_env)`` (squashed by ``tanh`` as in SAC).
-    ``KL_i`` with ``trust="kl"`` is the exact KL divergence between ``N(mu_teach_i, sigma_env_i)`` and
-    ``N(mu_env_i, sigma_env_i)``, as written in the paper. ``trust="reference"`` reproduces the
+    ``KL_i`` with ``trust_measure="kl"`` is the exact KL divergence between ``N(mu_teach_i, sigma_env_i)`` and
+    ``N(mu_env_i, sigma_env_i)``, as written in the paper. ``trust_measure="reference"`` reproduces the
     authors' research code, which divides by ``sigma`` instead of ``sigma^2`` and clamps ``sigma`` to
     ``[1e-6, 1]``; since ``sigma <= 1`` there, it trusts the teacher less than the exact KL for the same
-    gap. ``trust="squashed"`` (not in the paper) measures the gap between the actions the two means stand for
+    gap. ``trust_measure="squashed"`` (not in the paper) measures the gap between the actions the two means stand for
     (after ``tanh``), so that two means deep in ``tanh``'s flat region, whose actions agree at the bound,
     are not counted as a large disagreement. The means are the pre-squash means
     (``Actor.get_action_dist_params``).
@@ -127,24 +150,29 @@ def cair_blend(
     :param std_env: Env actor's standard deviation, same shape
     :param mean_teach: Teach actor's pre-squash mean, same shape
     :param kappa: the maximum trust, in [0, 1]
-    :param trust: ``"kl"``, ``"reference"`` or ``"squashed"``
+    :param trust_measure: ``"kl"``, ``"reference"`` or ``"squashed"``
     :param trust_scale: what hands control back to Env (not in the paper): a factor in [0, 1] on the trust, a
         number or a tensor that broadcasts to (batch, action_dim) (e.g. (batch, 1) per state); ``None`` is 1
+    :param trust: the old name of ``trust_measure`` (a ``FutureWarning``; one more release)
     :return: the blended mean and the per-dimension trust ``delta``
     """
+    if trust is not None:
+        given = {"trust": trust, "trust_measure": trust_measure if trust_measure != "kl" else None}
+        renamed_trust_measure(given, "cair_blend")
+        trust_measure = given["trust_measure"] or "kl"
     if kappa == 0.0:
         return mean_env, th.zeros_like(mean_env)
     squared_gap = (mean_teach - mean_env) ** 2
-    if trust == "kl":
+    if trust_measure == "kl":
         # The floor only avoids 0/0 for a degenerate std; it changes no finite result of the formula.
         divergence = squared_gap / (2.0 * std_env**2).clamp_min(th.finfo(std_env.dtype).tiny)
-    elif trust == "reference":
+    elif trust_measure == "reference":
         divergence = squared_gap / (2.0 * std_env.clamp(1e-6, 1.0))
-    elif trust == "squashed":
+    elif trust_measure == "squashed":
         squashed_gap = (th.tanh(mean_teach) - th.tanh(mean_env)) ** 2
         divergence = squashed_gap / (2.0 * std_env**2).clamp_min(th.finfo(std_env.dtype).tiny)
     else:
-        raise ValueError(f"trust must be one of {TRUST_OPTIONS}, got {trust!r}.")
+        raise ValueError(f"trust_measure must be one of {TRUST_OPTIONS}, got {trust_measure!r}.")
     delta = th.clamp(th.tanh(divergence), min=0.0, max=kappa)
     if trust_scale is not None:
         delta = delta * th.clamp(th.as_tensor(trust_scale, dtype=delta.dtype, device=delta.device), 0.0, 1.0)
@@ -160,8 +188,9 @@ class CAIRPolicy(SACPolicy):
     It takes every argument of :class:`~stable_baselines3.sac.policies.SACPolicy` plus:
 
     :param kappa: the maximum trust put in the Teach policy, in [0, 1]; 0 acts exactly as the Env actor
-    :param trust: how the trust is measured: ``"kl"`` (the paper's formula), ``"reference"``
+    :param trust_measure: how the trust is measured: ``"kl"`` (the paper's formula), ``"reference"``
         (the authors' research code) or ``"squashed"`` (the gap between squashed means); see :func:`cair_blend`
+        (``trust``, its old name, works for one more release with a ``FutureWarning``)
     :param trust_filter: ``None`` (the paper's blend) or ``"q"``: a Q-filter (Nair et al. 2018) that sets the
         trust of a state to 0 wherever Env's critic rates Teach's (deterministic) action below Env's own,
         ``min_j Q_env_j(s, tanh(mu_teach)) < min_j Q_env_j(s, tanh(mu_env))``, so that CAIR follows the teacher
@@ -183,11 +212,14 @@ class CAIRPolicy(SACPolicy):
         self,
         *args: Any,
         kappa: float = 0.9,
-        trust: str = "kl",
+        trust_measure: str = "kl",
         trust_filter: str | None = None,
         critic_layer_norm: bool = False,
         **kwargs: Any,
     ):
+        renamed = {"trust": kwargs.pop("trust", None), "trust_measure": trust_measure if trust_measure != "kl" else None}
+        renamed_trust_measure(renamed, "CAIRPolicy")
+        trust_measure = renamed["trust_measure"] or "kl"
         if not isinstance(critic_layer_norm, bool):
             raise ValueError(f"critic_layer_norm must be True or False, got {critic_layer_norm!r}.")
         self.critic_layer_norm = critic_layer_norm
@@ -197,7 +229,7 @@ class CAIRPolicy(SACPolicy):
         #: by CAIR while it collects (``env_episode_share``); None: the blend acts everywhere.
         self.env_acts: th.Tensor | None = None
         self._kappa = validate_kappa(kappa)
-        self._trust = validate_trust(trust)
+        self._trust = validate_trust_measure(trust_measure)
         self._trust_filter = validate_trust_filter(trust_filter)
         #: The per-dimension trust computed by the last ``predict`` (detached), or None; read by CAIR's logging.
         self.last_trust: th.Tensor | None = None
@@ -223,7 +255,7 @@ class CAIRPolicy(SACPolicy):
 
     @trust_measure.setter
     def trust_measure(self, value: str) -> None:
-        self._trust = validate_trust(value)
+        self._trust = validate_trust_measure(value)
 
     @property
     def trust_filter(self) -> str | None:
@@ -267,7 +299,7 @@ class CAIRPolicy(SACPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(kappa=self._kappa, trust=self._trust, trust_filter=self._trust_filter)
+        data.update(kappa=self._kappa, trust_measure=self._trust, trust_filter=self._trust_filter)
         if self.critic_layer_norm:  # (absent otherwise, so that models saved before it load)
             data.update(critic_layer_norm=True)
         return data

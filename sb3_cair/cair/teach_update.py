@@ -272,8 +272,8 @@ def migrate_saved_state(model: CAIR, blend: dict[str, Any]) -> None:
     that keep it now, so that a loaded model goes on where it was (its schedule of Teach updates, its engagement
     factor); then apply the blend settings ``blend`` (checked by ``pop_blend_settings``) to its policy.
     """
-    for name in BLEND_SETTINGS:  # written by older versions, which let these keywords into the instance dict
-        model.__dict__.pop(name, None)
+    for name in (*BLEND_SETTINGS, "trust"):  # written by older versions, which let these keywords into the instance
+        model.__dict__.pop(name, None)  # dict ("trust": trust_measure's old name, which shadowed the method)
     if any(legacy in model.__dict__ for legacy in _LEGACY_SCHEDULE):
         model._teach_schedule = TeachSchedule(model.teach_updates_per_feedback)
         for legacy, kept in _LEGACY_SCHEDULE.items():

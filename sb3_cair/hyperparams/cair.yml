@@ -1,5 +1,5 @@
 # CAIR hyperparameters for rl-zoo3:  python -m sb3_cair.train --algo cair --env ENV_ID
-# Keys CAIR adds to SAC's (see README): kappa, trust, teach_learning_rate, teach_gamma, teach_ent_coef,
+# Keys CAIR adds to SAC's (see README): kappa, trust_measure, teach_learning_rate, teach_gamma, teach_ent_coef,
 # teach_buffer_size, feedback_key, feedback_horizon. The teacher enters through env_wrapper.
 # Variants that change only the teacher are files of their own: cair_pg.yml, cair_noisy.yml, cair_sparse.yml,
 # cair_oracle.yml (pick one with `-conf cair_pg`). The paper's setting, as shipped before the learner study
