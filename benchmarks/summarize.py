@@ -1,7 +1,8 @@
 """
 Turn a results folder written by ``benchmarks/run.py`` into a report: learning curves per task against env
 steps and against wall-clock (mean over seeds with 95% stratified-bootstrap confidence bands, rliable), tables
-(RPM: env steps and wall-clock to 50% success, success at checkpoints; BW: return at checkpoints), and the
+(RPM: env steps and wall-clock to 50% success as the mean of three consecutive evaluations, which one lucky
+evaluation cannot reach; success at checkpoints; BW: return at checkpoints), and the
 command, seeds, versions, CPU and thread settings, and what the cells cost (minutes per cell, CPU-hours).
 
     python benchmarks/summarize.py benchmarks/results/quick            # writes report.md and PNGs there
@@ -27,7 +28,20 @@ from pathlib import Path
 
 import numpy as np
 from _common import code_version, cpu_name
-from runs import BALL_KEYS, METRIC, RPM_TASKS, TASK_NAMES, Run, aligned, chosen, group, held_values, load_runs, random_floor
+from runs import (
+    BALL_KEYS,
+    METRIC,
+    RPM_TASKS,
+    TASK_NAMES,
+    Run,
+    aligned,
+    chosen,
+    group,
+    held_values,
+    level,
+    load_runs,
+    random_floor,
+)
 
 warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)  # rliable -> arch
 
@@ -124,7 +138,7 @@ def with_reference_column(table: list[str], rows: dict[str, list[Run]], metric: 
 
 def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
     lines = [
-        "| row | seeds | steps to 50% success (per seed) | wall-clock to 50% (min, per seed) "
+        "| row | seeds | steps to 50% success, mean of 3 evaluations in a row (per seed) | wall-clock to it (min, per seed) "
         "| success at 1/2 budget | success at end | success, mean of all evaluations "
         "| return at end (-100: never at a goal) |",
         "|---|---|---|---|---|---|---|---|",
@@ -132,10 +146,11 @@ def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
     for name, runs in sorted(rows.items()):
         steps, matrix = aligned(runs)
         reached, minutes = [], []
-        for run in runs:
-            hit = np.nonzero(run.values[: len(steps)] >= 0.5)[0]
-            reached.append(f"{int(run.steps[hit[0]]):,}" if len(hit) else f">{int(steps[-1]):,}")
-            minutes.append(f"{run.wall[hit[0]] / 60:.1f}" if len(hit) else "-")
+        for run in runs:  # a level one lucky evaluation cannot make (issue 50): the first 3 in a row averaging 0.5
+            hit = np.nonzero(level(run.values[: len(steps)]) >= 0.5 - 1e-9)[0]
+            at = hit[0] + 2 if len(hit) else None  # the last of the three
+            reached.append(f"{int(run.steps[at]):,}" if at is not None else f">{int(steps[-1]):,}")
+            minutes.append(f"{run.wall[at] / 60:.1f}" if at is not None else "-")
         half = int(np.argmin(np.abs(steps - steps[-1] / 2)))
         lines.append(
             f"| {name} | {len(runs)} | {', '.join(reached)} | {', '.join(minutes)} | "

@@ -8,7 +8,8 @@ is read off by hand.
 
 Robot Push Multi (each reading present):
 
-1. the chosen CAIR reaches 50% success in at least one evaluation within the budget, on each seed;
+1. the chosen CAIR reaches 50% success within the budget, on each seed, as the mean of three consecutive evaluations
+   (a level one lucky evaluation cannot make: issue 50; this bar first read a single evaluation);
 2. its mean success (over all evaluations; the mean over seeds) is at least twice the best baseline's.
 
 BipedalWalker-v3:
@@ -37,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 from runner.profiles import CONFIRM_CHOSEN
-from runs import RPM_TASKS, TASK_NAMES, Run, aligned, group, held_values, load_runs
+from runs import RPM_TASKS, TASK_NAMES, Run, aligned, group, held_values, level, load_runs
 
 SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
 
@@ -67,10 +68,11 @@ def _mark(met: bool | None) -> str:
     return "**met**" if met else "not judged" if met is None else "**missed**"
 
 
-def first_at(run: Run, level: float = SUCCESS_LEVEL) -> int | None:
-    """The index of the run's first evaluation at ``level`` or above, None if it never gets there."""
-    hit = np.nonzero(run.values >= level)[0]
-    return int(hit[0]) if len(hit) else None
+def first_at(run: Run, at: float = SUCCESS_LEVEL, upto: int | None = None) -> int | None:
+    """The index of the last of the run's first three consecutive evaluations whose mean is ``at`` or above (among
+    its first ``upto``), None if none is."""
+    hit = np.nonzero(level(run.values[:upto]) >= at - 1e-9)[0]
+    return int(hit[0]) + 2 if len(hit) else None
 
 
 def mean_by(run: Run, seconds: float) -> float:
@@ -155,7 +157,7 @@ def rpm_lines(task: str, rows: dict[str, list[Run]], chosen: str, paper: str, se
     by = f"by {t_ref / 60:.1f} min" if t_ref is not None else "by SAC's time (no SAC row)"
     lines += [
         "",
-        f"| row | seed | first evaluation at {SUCCESS_LEVEL:.0%} (steps; minutes) | best evaluation | mean success "
+        f"| row | seed | first 3 evaluations averaging {SUCCESS_LEVEL:.0%} (steps; minutes) | best evaluation | mean success "
         f"| mean success {by} | wall-clock (min) | load average |",
         "|---|---|---|---|---|---|---|---|",
     ]
@@ -181,13 +183,13 @@ def rpm_lines(task: str, rows: dict[str, list[Run]], chosen: str, paper: str, se
         role = "chosen setting" if name == chosen else "paper's blend"
         lines += [
             f"**{name}** ({role}):",
-            f"- Bar 1, {SUCCESS_LEVEL:.0%} in an evaluation on every seed: {_mark(bar1)} "
+            f"- Bar 1, {SUCCESS_LEVEL:.0%} as the mean of 3 evaluations in a row, on every seed: {_mark(bar1)} "
             f"(on {len(reached)} of {len(common)} seeds{': ' + ', '.join(map(str, reached)) if reached else ''}).",
             f"- Bar 2, mean success at least twice the best baseline's: {_mark(ratio >= 2)} "
             f"({means[name]:.2f} against {best}'s {means[best]:.2f}: {ratio:.2f}x).",
         ]
         if t_ref is not None:
-            wc_reached = [r.seed for r in runs[name] if any(r.values[r.wall <= t_ref] >= SUCCESS_LEVEL)]
+            wc_reached = [r.seed for r in runs[name] if first_at(r, upto=int((r.wall <= t_ref).sum())) is not None]
             wc_means = {n: float(np.nanmean([mean_by(r, t_ref) for r in rs])) for n, rs in runs.items()}
             wc_best = max(baselines, key=lambda n: wc_means[n])
             wc_ratio = wc_means[name] / wc_means[wc_best] if wc_means[wc_best] > 0 else float("inf")

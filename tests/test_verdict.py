@@ -41,7 +41,7 @@ def bars(lines, name):
 
 
 def test_robot_push_multi_bars_are_met_only_when_every_seed_reaches_half_and_the_mean_doubles_the_best_baseline():
-    peak = [0.4] * 10 + [0.6] + [0.4] * 9  # one evaluation at 0.6 (55,000 steps), mean 0.41
+    peak = [0.4] * 10 + [0.6, 0.5, 0.5] + [0.4] * 7  # 0.53 over 55,000-65,000 steps, mean 0.42
     runs = [run("rpmb", "cair-push-tgamma09-envbc", s, peak, 0.05) for s in (6, 7, 8)]
     runs += [run("rpmb", "cair-push", s, flat(0.25), 0.05) for s in (6, 7, 8)]
     runs += [run("rpmb", "sac", s, flat(0.15), 0.02) for s in (6, 7, 8)]
@@ -51,12 +51,16 @@ def test_robot_push_multi_bars_are_met_only_when_every_seed_reaches_half_and_the
     assert any("cair-push-tgamma09-envbc/seed_8" in line and "left out" in line for line in lines)
     chosen = bars(lines, "cair-push-tgamma09-envbc")
     assert "**met** (on 2 of 2 seeds: 6, 7)" in chosen[0]
-    assert "**met** (0.41 against sac's 0.15: 2.73x)" in chosen[1]
+    assert "**met** (0.42 against sac's 0.15: 2.80x)" in chosen[1]
     # By SAC's end (100,000 steps at 0.02 s: 33.3 min), CAIR at 0.05 s a step has made 8 evaluations (40,000 steps):
-    # none at 0.6 yet, so per wall-clock bar 1 is missed, while its mean by then is still above twice SAC's.
+    # none of the three yet, so per wall-clock bar 1 is missed, while its mean by then is still above twice SAC's.
     assert "by 33.3 min: bar 1 **missed** (on 0 of 2 seeds); bar 2 **met** (0.40 against sac's 0.15: 2.67x)" in chosen[2]
     paper = bars(lines, "cair-push")
     assert "**missed** (on 0 of 2 seeds)" in paper[0] and "**missed** (0.25 against sac's 0.15: 1.67x)" in paper[1]
+    # one lucky evaluation at 0.6 among 0.4s is not 50%: the mean of three in a row is what the bar reads
+    lucky = [run("rpmb", "cair-push-tgamma09-envbc", s, [0.4] * 10 + [0.6] + [0.4] * 9, 0.05) for s in (6, 7)]
+    lines = verdict.rpm_lines("rpmb", rows_of([*lucky, *runs[6:8]]), "cair-push-tgamma09-envbc", "cair-push", None, None)
+    assert "**missed** (on 0 of 2 seeds)" in bars(lines, "cair-push-tgamma09-envbc")[0]
 
 
 def test_one_seed_that_never_reaches_half_misses_bar_one_and_a_missing_row_is_not_judged():
