@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from sb3_cair.human.guard import check_remote
-from sb3_cair.human.source import MAX_PACE
+from sb3_cair.human.source import HOLDS, MAX_PACE
 from sb3_cair.human.summary import history_from_session, rolling_mean, summary_figure  # noqa: F401  (re-exported)
 from sb3_cair.human.teacher import PERSON_WINDOW
 
@@ -87,6 +87,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="store_true",
         help="one page teaches (the first opened; a reload of it teaches again); the others watch",
     )
+    parser.add_argument("--hold", choices=HOLDS, default="pace",
+                        help="when learning falls behind the robot: keep the pace (fewer updates per step; default) or "
+                        "keep the updates per step (the robot slows); the page can switch it")  # fmt: skip
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--learner", choices=("thread", "inline"), default="thread",
                         help="thread: gradient updates beside the stepping, so the robot keeps its pace (default); "
@@ -280,7 +283,7 @@ def main(argv: list[str] | None = None) -> None:
     run_dir = Path(args.out) / f"{args.env}_{stamp}"
     run_dir.mkdir(parents=True, exist_ok=False)
 
-    source = FeedbackSource(steps_per_second=args.steps_per_second, wait_for_start=not args.start_now)
+    source = FeedbackSource(steps_per_second=args.steps_per_second, wait_for_start=not args.start_now, hold=args.hold)
     recorder = SessionRecorder(run_dir / "session.jsonl", clock_start=source.clock(), env_id=args.env, algo=args.algo,
                                window=list(args.window), steps_per_second=args.steps_per_second, seed=args.seed,
                                learner=args.learner,
@@ -298,7 +301,9 @@ def main(argv: list[str] | None = None) -> None:
     env = HumanTeacher(task_env, source, window=tuple(args.window), recorder=recorder, status=status)
     model = ALGORITHMS[args.algo](policy, env, seed=args.seed, verbose=0, **params)
     holder["model"] = model
-    learner = ConcurrentLearner(model, actor_late=lambda: env.lagging) if args.learner == "thread" else None
+    learner = None
+    if args.learner == "thread":  # the page's choice of what to keep is read at every step
+        learner = ConcurrentLearner(model, actor_late=lambda: env.lagging, hold=lambda: source.hold)
     holder["learner"] = learner
     history: dict[str, list] = {"step": [], "feedback": [], "trust": [], "episode_end_step": [], "episode_success": [],
                                 "episode_return": [], "over_time": [], "episode_ever_at_goal": [],
@@ -314,7 +319,7 @@ def main(argv: list[str] | None = None) -> None:
             if done:
                 now = status()
                 history["over_time"].append({  # what the pace and the learning were, episode by episode
-                    "step": self.num_timesteps, "steps_per_second_asked": source.pace,
+                    "step": self.num_timesteps, "steps_per_second_asked": source.pace, "hold": source.hold,
                     "achieved_steps_per_second": env.achieved_pace, "updates_per_step": now["updates_per_step"],
                 })  # fmt: skip
                 history["episode_end_step"].append(self.num_timesteps)
@@ -367,6 +372,8 @@ def main(argv: list[str] | None = None) -> None:
             "learner": args.learner,
             "updates_per_step": learner.stats()["updates_per_step"] if learner is not None else None,
             "updates_per_step_asked": learner.updates_per_step if learner is not None else None,
+            "hold": source.hold,
+            "seconds_held_for_updates": learner.held_for_updates if learner is not None else None,
             "learning_starts": starts,
             "over_time": history["over_time"],  # per episode: the pace asked and achieved, the updates per step
             "files": ["model.zip", "session.jsonl", "summary.png"],

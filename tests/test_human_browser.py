@@ -213,6 +213,12 @@ def test_the_page_follows_the_server_survives_reloads_and_drops_and_other_pages_
             page.keyboard.press("k")
             page.wait_for_function("() => window.teachingPage.sent() === 5")  # (counted since the last reload)
             assert source.pace == 12 and not source.paused
+            # Keeping the updates instead of the pace: the box sends it, the page shows what the server holds.
+            page.click("#hold-updates")
+            page.wait_for_function("() => window.teachingPage.controls.hold === 'updates'")
+            assert source.hold == "updates" and page.is_checked("#hold-updates")
+            page.click("#hold-updates")
+            page.wait_for_function("() => window.teachingPage.controls.hold === 'pace'")
 
             # The connection drops (the server restarts on its port): the page reconnects with its cookie.
             server.stop()
@@ -250,7 +256,8 @@ def test_the_page_follows_the_server_survives_reloads_and_drops_and_other_pages_
     assert len({p["client"] for p in session.presses[2:]}) == 1  # the reloaded page
     controls = [(c["control"], c["value"]) for c in session.controls]
     assert controls == [("mode", "toggle"), ("mode", "press"), ("pace", 17.0), ("pause", None), ("resume", None),
-                        ("pace", 15.0), ("pace", 12.0), ("stop_teaching", None)]  # fmt: skip
+                        ("pace", 15.0), ("pace", 12.0), ("hold", "updates"), ("hold", "pace"),
+                        ("stop_teaching", None)]  # fmt: skip
 
 
 @pytest.mark.expensive
@@ -280,7 +287,8 @@ def test_the_robot_waits_for_the_start_a_second_page_only_watches_and_caps_lock_
             assert source.started and not source.paused and env.transitions > 0
             first.wait_for_function("() => window.teachingPage.lastStatus.step >= 30")
             first.wait_for_timeout(200)
-            assert first.inner_text("#updates") == "0.40 of 1.00 asked: learning falls behind, slow the pace"
+            behind = "0.40 of 1.00 asked: learning falls behind, slow the pace or keep the updates"
+            assert first.inner_text("#updates") == behind
             assert "behind" in first.get_attribute("#updates", "class")
             second = browser.new_context().new_page()
             second.goto(url)

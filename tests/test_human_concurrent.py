@@ -108,6 +108,36 @@ def test_a_learner_that_gives_way_keeps_its_minimum_share():
         ConcurrentLearner(model, min_share=1.5)
 
 
+def test_holding_the_updates_slows_the_robot_instead_and_the_page_can_switch_it():
+    # The same late actor: with hold="updates" the learner never gives way and the acting thread waits after each step
+    # until at most one owed update is left, so the session ends with every update it asked for.
+    model = CAIR("MlpPolicy", silent_ticker(), learning_starts=50, batch_size=16, policy_kwargs=TINY, seed=0)
+    learner = ConcurrentLearner(model, actor_late=lambda: True, min_share=0.2, hold="updates")
+    learner.learn(450)
+    stats = learner.stats()
+    assert stats["gave_way"] == 0 and stats["updates"] >= 400 - 1 and stats["held_for_updates_seconds"] > 0
+    # a function says which, read at every step (the page's choice): the pace from step 250 on
+    source = FeedbackSource(hold="updates")
+    model = CAIR("MlpPolicy", silent_ticker(), learning_starts=50, batch_size=16, policy_kwargs=TINY, seed=0)
+    learner = ConcurrentLearner(model, actor_late=lambda: True, min_share=0.2, hold=lambda: source.hold)
+
+    class Switch(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps == 250:
+                source.set_hold("pace", "page")
+                self.updates_then = learner.updates
+            return True
+
+    switch = Switch()
+    learner.learn(450, callback=switch)
+    assert switch.updates_then >= 200 - 2 and learner.stats()["gave_way"] > 0  # (read before this step's wait)
+    assert [(c.kind, c.value) for c in source.take_events()] == [("hold", "pace")]
+    with pytest.raises(ValueError, match="hold must be"):
+        ConcurrentLearner(model, hold="both")
+    with pytest.raises(ValueError, match="hold must be one of"):
+        source.set_hold("both")
+
+
 def test_the_robot_waits_for_one_update_not_for_a_batch_of_them():
     """64 updates every 64 steps (BipedalWalker's entry): inline, a step waits for all 64; here for none."""
     intervals = {}

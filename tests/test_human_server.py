@@ -144,6 +144,7 @@ def test_handler_never_raises_and_the_rejection_log_is_bounded():
         ('{"type": ' + '"x' * 1000 + '"}', "not JSON"),
         ('{"type": {"nested": [1, 2, 3]}}', "unknown type"),
         ('{"type": "feedback", "value": true}', "feedback value"),
+        ('{"type": "hold", "hold": "everything"}', "hold must be one of"),
         ("\ud800", "not JSON"),
         ("x" * 200_001, "at most 200000"),
     ]:
@@ -153,7 +154,7 @@ def test_handler_never_raises_and_the_rejection_log_is_bounded():
     assert source.take_presses() == []
     for _ in range(REJECTED_KEPT + 50):
         server.handle("garbage", "flood")
-    assert len(server.rejected) == REJECTED_KEPT and server.rejected_count == 10 + REJECTED_KEPT + 50
+    assert len(server.rejected) == REJECTED_KEPT and server.rejected_count == 11 + REJECTED_KEPT + 50
 
 
 def test_bad_server_settings_are_refused():
@@ -186,6 +187,8 @@ def test_pages_hear_the_controls_on_connect_and_on_every_change_and_the_end(runn
         assert next_controls()["paused"] is True
         source.resume()
         assert next_controls()["paused"] is False
+        assert controls["hold"] == "pace" and server.handle('{"type": "hold", "hold": "updates"}', "page") is None
+        assert next_controls()["hold"] == "updates" and source.hold == "updates"
         source.stop_teaching()
         changed = next_controls()
         assert changed["teaching"] is False and changed["held"] == 0

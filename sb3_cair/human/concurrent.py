@@ -75,6 +75,7 @@ class _Watch(BaseCallback):
 
     def _on_step(self) -> bool:
         self.learner._wake.set()
+        self.learner._wait_for_updates()
         return self.learner.error is None
 
     def _on_rollout_end(self) -> None:
@@ -95,6 +96,11 @@ class ConcurrentLearner:
         per step fall instead, but never below ``min_share`` of ``updates_per_step`` (a machine too slow for the
         pace still learns). ``None``: the learner never gives way.
     :param min_share: the share of the asked updates per step the learner keeps while giving way, in [0, 1]
+    :param hold: what to keep when the learner falls behind: ``"pace"`` (the default, as above: the robot keeps its
+        pace, the updates per step fall) or ``"updates"`` (after each step the acting thread waits until the learner
+        has made every update owed so far, less one, and the learner never gives way: the robot slows); or a function
+        that says which, read at every step (a :class:`~sb3_cair.human.FeedbackSource`'s ``hold``, which the page
+        sets)
     """
 
     def __init__(
@@ -104,6 +110,7 @@ class ConcurrentLearner:
         publish_every: float = 0.05,
         actor_late: Callable[[], bool] | None = None,
         min_share: float = 0.1,
+        hold: str | Callable[[], str] = "pace",
     ):
         if not isinstance(model, OffPolicyAlgorithm):
             raise ValueError(
@@ -120,6 +127,11 @@ class ConcurrentLearner:
         if isinstance(min_share, bool) or not isinstance(min_share, (int, float)) or not 0.0 <= min_share <= 1.0:
             raise ValueError(f"min_share must be a share in [0, 1] of the asked updates per step, got {min_share!r}.")
         self.actor_late, self.min_share = actor_late, float(min_share)
+        if not callable(hold) and hold not in ("pace", "updates"):
+            raise ValueError(f"hold must be 'pace', 'updates' or a function that says which, got {hold!r}.")
+        self.hold = hold
+        self.held_for_updates = 0.0  # seconds the acting thread waited for the learner (hold="updates")
+        self._updated = threading.Event()
         self.gave_way = 0  # times the learner waited for a late actor
         self.acting_policy: Any = None
         self.publications = 0
@@ -215,6 +227,23 @@ class ConcurrentLearner:
         start = self._counted_from
         return start is not None and self.updates < share * self.updates_per_step * (self.model.num_timesteps - start)
 
+    def _holding_updates(self) -> bool:
+        return (self.hold() if callable(self.hold) else self.hold) == "updates"
+
+    def _wait_for_updates(self) -> None:
+        """With ``hold="updates"``, the acting thread waits (after its step) until at most one owed update is left."""
+        if not self._holding_updates():
+            return
+        started = time.perf_counter()
+        while self._owed_more_than(1.0) and not self._stop.is_set() and self.error is None:
+            self._updated.wait(timeout=0.05)
+            self._updated.clear()
+        self.held_for_updates += time.perf_counter() - started
+
+    def _owed_more_than(self, slack: float) -> bool:
+        start = self._counted_from
+        return start is not None and self.updates < self.updates_per_step * (self.model.num_timesteps - start) - slack
+
     def _learn(self) -> None:
         model = self.model
         try:
@@ -223,7 +252,8 @@ class ConcurrentLearner:
                     self._wake.wait(timeout=0.05)
                     self._wake.clear()
                     continue
-                if self.actor_late is not None and self.actor_late() and not self._owed(self.min_share):
+                giving_way = self.actor_late is not None and not self._holding_updates() and self.actor_late()
+                if giving_way and not self._owed(self.min_share):
                     self.gave_way += 1
                     self._wake.wait(timeout=0.02)  # until the actor's next step (or a little while)
                     self._wake.clear()
@@ -233,6 +263,7 @@ class ConcurrentLearner:
                     model.train(gradient_steps=1, batch_size=model.batch_size)
                 self.learner_seconds += time.perf_counter() - started
                 self.updates += 1
+                self._updated.set()
                 if time.perf_counter() - self._published_at >= self.publish_every:
                     self._publish()
         except BaseException as error:  # reported to the acting thread, which stops and raises it
@@ -250,4 +281,5 @@ class ConcurrentLearner:
             "seconds_per_update": self.learner_seconds / self.updates if self.updates else None,
             "publications": self.publications,
             "gave_way": self.gave_way,
+            "held_for_updates_seconds": self.held_for_updates,
         }

@@ -1,7 +1,7 @@
 """
 The teaching page and its server: a Starlette app (served by uvicorn in a background thread) with the page at
 ``<base>/`` and a websocket at ``<base>/ws`` (:attr:`TeachingServer.base`: the session's own path). The websocket
-sends the session's controls (``{"type": "controls", "mode", "held", "paused", "steps_per_second", "teaching",
+sends the session's controls (``{"type": "controls", "mode", "held", "paused", "steps_per_second", "hold", "teaching",
 "signals", "started", "task"}``) on connect and whenever they change, every
 new frame (a JSON status line, then the JPEG bytes), and ``{"type": "ended"}`` when the run is over. It receives the person's
 messages (JSON objects):
@@ -10,7 +10,8 @@ messages (JSON objects):
 - ``{"type": "toggle", "value": 1 | -1 | 0}``: hold a value, or clear it (0);
 - ``{"type": "start"}``: start a session that waits for the person (``FeedbackSource(wait_for_start=True)``);
 - ``{"type": "mode", "mode": "press" | "toggle"}``; ``{"type": "pause"}``; ``{"type": "resume"}``;
-  ``{"type": "pace", "steps_per_second": x}``; ``{"type": "stop_teaching"}``;
+  ``{"type": "pace", "steps_per_second": x}``; ``{"type": "hold", "hold": "pace" | "updates"}`` (what to keep when
+  learning falls behind); ``{"type": "stop_teaching"}``;
 - ``{"type": "shown", "seq": n}``: the page displayed frame ``n`` (for the frame latency).
 
 A message that is not JSON, of an unknown type or with a bad value is answered with ``{"type": "error", ...}``,
@@ -127,7 +128,7 @@ class TeachingServer:
     """
 
     #: the messages that drive the session (refused from a page that watches)
-    DRIVING = frozenset({"start", "feedback", "toggle", "mode", "pause", "resume", "pace", "stop_teaching"})
+    DRIVING = frozenset({"start", "feedback", "toggle", "mode", "pause", "resume", "pace", "hold", "stop_teaching"})
 
     def __init__(
         self,
@@ -372,6 +373,8 @@ class TeachingServer:
                 self.source.resume(client)
             elif kind == "pace":
                 self.source.set_pace(message.get("steps_per_second"), client)  # type: ignore[arg-type]
+            elif kind == "hold":
+                self.source.set_hold(message.get("hold"), client)  # type: ignore[arg-type]
             elif kind == "stop_teaching":
                 self.source.stop_teaching(client)
             elif kind == "shown":

@@ -38,7 +38,8 @@ class Press:
 @dataclass(frozen=True)
 class Control:
     """A change of the session's controls at ``time`` (source clock): ``kind`` is ``"start"``, ``"pause"``,
-    ``"resume"``, ``"pace"`` (``value``: steps per second), ``"mode"`` (``value``: the mode) or ``"stop_teaching"``."""
+    ``"resume"``, ``"pace"`` (``value``: steps per second), ``"hold"`` (``value``: ``"pace"`` or ``"updates"``),
+    ``"mode"`` (``value``: the mode) or ``"stop_teaching"``."""
 
     time: float
     kind: str
@@ -64,6 +65,17 @@ def check_value(value: Any, allow_clear: bool) -> int:
     return value
 
 
+#: What a session keeps when learning cannot keep up with the robot: its pace (fewer updates per step) or the updates
+#: per step (the robot slows); see :class:`~sb3_cair.human.concurrent.ConcurrentLearner`
+HOLDS = ("pace", "updates")
+
+
+def check_hold(hold: Any) -> str:
+    if hold not in HOLDS:
+        raise ValueError(f"hold must be one of {HOLDS} (keep the pace, or keep the updates per step), got {hold!r}")
+    return str(hold)
+
+
 def check_pace(steps_per_second: Any) -> float:
     """A pace in steps per second, within [MIN_PACE, MAX_PACE]."""
     if isinstance(steps_per_second, bool) or not isinstance(steps_per_second, (int, float)):
@@ -82,6 +94,8 @@ class FeedbackSource:
     :param max_pending: presses waiting for a step at most; a press beyond it is refused (ValueError)
     :param wait_for_start: the session waits, paused, until the person starts it (:meth:`start`, the page's start);
         False: it runs from the start
+    :param hold: when learning falls behind, ``"pace"`` keeps the robot's pace (fewer updates per step) and
+        ``"updates"`` keeps the updates per step (the robot slows); adjustable while running (:meth:`set_hold`)
     """
 
     def __init__(
@@ -90,6 +104,7 @@ class FeedbackSource:
         clock: Callable[[], float] = time.monotonic,
         max_pending: int = MAX_PENDING,
         wait_for_start: bool = False,
+        hold: str = "pace",
     ):
         if isinstance(max_pending, bool) or not isinstance(max_pending, int) or max_pending < 1:
             raise ValueError(f"max_pending must be a positive integer, got {max_pending!r}")
@@ -103,6 +118,7 @@ class FeedbackSource:
         self._held = 0
         self._mode = "press"
         self._pace = check_pace(steps_per_second)
+        self._hold = check_hold(hold)
         self._teaching = True
         self._unpaused = threading.Event()
         self._started = not wait_for_start
@@ -174,6 +190,18 @@ class FeedbackSource:
             if pace != self._pace:
                 self._pace = pace
                 self._control("pace", pace, client)
+
+    def set_hold(self, hold: str, client: str = "") -> None:
+        """What to keep when learning falls behind: ``"pace"`` or ``"updates"`` (see the constructor)."""
+        hold = check_hold(hold)
+        with self._lock:
+            if hold != self._hold:
+                self._hold = hold
+                self._control("hold", hold, client)
+
+    @property
+    def hold(self) -> str:
+        return self._hold
 
     def start(self, client: str = "") -> None:
         """The person starts the session (it waited for them since ``wait_for_start``); nothing if it has started."""
@@ -320,6 +348,7 @@ class FeedbackSource:
             "mode": self._mode,
             "held": self._held,
             "steps_per_second": self._pace,
+            "hold": self._hold,
             "paused": self.paused,
             "teaching": self._teaching,
             "signals": self._signals,
