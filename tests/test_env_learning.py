@@ -193,3 +193,22 @@ def test_a_level_of_three_evaluations_is_not_met_by_one_lucky_evaluation():
     run.values = np.array([0.1, 0.6, 0.1, 0.4, 0.5, 0.6])
     np.testing.assert_allclose(runs.level(run.values), [0.8 / 3, 1.1 / 3, 1.0 / 3, 0.5])
     assert runs.first_level(run, 0.5) == int(run.steps[5]) and runs.first_level(run, 0.6) is None
+
+
+def test_a_resumed_run_fills_the_evaluations_made_before_an_array_was_kept_with_nan(tmp_path):
+    first = evaluated(tmp_path / "first")  # two evaluations, at 150 and 300 steps
+    older = tmp_path / "older.npz"  # as a file written before the per-learner arrays, readings and trust were kept
+    np.savez(older, **{k: first[k] for k in ("timesteps", "results", "ep_lengths")})
+    model = small_cair()
+    model.learn(150)
+    callback = InfoEvalCallback(DummyVecEnv([taught_pendulum]), n_eval_episodes=2, eval_freq=150,
+                                log_path=str(tmp_path / "resumed"))  # fmt: skip
+    callback.init_callback(model)
+    assert callback.resume(older, 150) == 1
+    model.learn(150, callback=callback, reset_num_timesteps=False)
+    data = np.load(tmp_path / "resumed" / "evaluations.npz")
+    assert list(data["timesteps"]) == [150, 300]
+    for key in ("env_results", "teach_results", "trust_mean"):  # per episode: a row of NaN, then the evaluation's
+        assert data[key].shape == (2, 2) and np.isnan(data[key][0]).all() and np.isfinite(data[key][1]).all(), key
+    for key in ("q_mean", "ent_coef", "teach_q_mean"):  # one value per evaluation
+        assert data[key].shape == (2,) and np.isnan(data[key][0]) and np.isfinite(data[key][1]), key

@@ -179,13 +179,10 @@ class InfoEvalCallback(EvalCallback):
                 deterministic=self.deterministic, return_episode_rewards=True, warn=self.warn, callback=success,
             )  # fmt: skip
         results = [float(r) for r in returns]  # type: ignore[union-attr]
-        done_before = len(self.evaluations_timesteps) - 1  # (evaluations made before these were kept: NaN)
         for array, values in (("results", results), ("successes", successes)):
             if array == "successes" and not successes:
                 continue
-            kept = self.evaluations_alone.setdefault(f"{learner}_{array}", [])
-            kept += [[float("nan")] * self.n_eval_episodes for _ in range(max(done_before - len(kept), 0))]
-            kept.append(values)
+            self._keep(self.evaluations_alone.setdefault(f"{learner}_{array}", []), values)
         self.logger.record(f"eval/{learner}_mean_reward", float(np.mean(results)))
         if successes:
             self.logger.record(f"eval/{learner}_success_rate", float(np.mean(successes)))
@@ -237,15 +234,10 @@ class InfoEvalCallback(EvalCallback):
             for learner in ALONE:
                 self._evaluate_alone(learner, seed)
         if evaluating:
-            done_before = len(self.evaluations_timesteps) - 1  # (evaluations made before a reading was kept: NaN)
             for key, value in self._readings_now.items():
-                kept = self.evaluations_learners.setdefault(key, [])
-                kept += [float("nan")] * max(done_before - len(kept), 0)
-                kept.append(value)
-        if evaluating and self._blends():  # (evaluations made before trust was recorded: NaN)
-            missing = len(self.evaluations_timesteps) - 1 - len(self.evaluations_trust)
-            self.evaluations_trust += [[np.nan] * self.n_eval_episodes for _ in range(max(missing, 0))]
-            self.evaluations_trust.append(self._trust_buffer)
+                self._keep(self.evaluations_learners.setdefault(key, []), value)
+        if evaluating and self._blends():
+            self._keep(self.evaluations_trust, self._trust_buffer)
         if (
             evaluating
             and self.log_path is not None
@@ -255,6 +247,15 @@ class InfoEvalCallback(EvalCallback):
                 self.evaluations_info[key].append(self._info_buffer[key])
             self._save()
         return continue_training
+
+    def _keep(self, kept: list[Any], value: Any) -> None:
+        """Append this evaluation's ``value`` to ``kept``, first filling the evaluations made before it was kept (a run
+        resumed from a file written before the array existed) with NaN: one per evaluation, or one per episode for an
+        array of episodes."""
+        missing = len(self.evaluations_timesteps) - 1 - len(kept)
+        blank = [float("nan")] * self.n_eval_episodes if isinstance(value, list) else float("nan")
+        kept += [list(blank) if isinstance(blank, list) else blank for _ in range(max(missing, 0))]
+        kept.append(value)
 
     def _save(self) -> None:
         assert self.log_path is not None
