@@ -72,6 +72,13 @@ class CheckpointingExperimentManager(ExperimentManager):
         super().__init__(*args, **kwargs)
         self.resume_from = checkpoint_of(self.trained_agent) if self.continue_training else None
 
+    def read_hyperparameters(self) -> Any:
+        # The zoo prints the entry's n_timesteps and saves it in config.yml even when -n sets another budget: the
+        # banner and the record say the budget this run has.
+        if self.n_timesteps > 0:
+            self.custom_hyperparams = {**(self.custom_hyperparams or {}), "n_timesteps": self.n_timesteps}
+        return super().read_hyperparameters()
+
     def create_callbacks(self) -> None:
         import rl_zoo3.exp_manager as zoo_exp_manager
 

@@ -248,7 +248,11 @@ def test_the_options_that_lost_train_as_cair_handover_and_cair_says_where_they_w
     result = run(command, tmp_path, check=False)
     assert result.returncode != 0 and "env_bc_coef lost in the benchmarks" in result.stderr
     assert "--algo cair_handover" in result.stderr and not (tmp_path / "logs").exists()
-    train(tmp_path, "cair_handover", "RobotPushMultiReach-v0", *params, n=60)  # CAIR's entry, with the option
+    out = train(tmp_path, "cair_handover", "RobotPushMultiReach-v0", *params, n=60).stdout  # CAIR's entry, with it
+    # the banner and config.yml say the run's budget (-n 60), not the entry's n_timesteps
+    assert "('n_timesteps', 60)" in out and "100000" not in out.split("('n_timesteps'")[1][:20]
+    config = (tmp_path / "logs/cair_handover/RobotPushMultiReach-v0_1/RobotPushMultiReach-v0/config.yml").read_text()
+    assert "- n_timesteps\n    - 60\n" in config
     [saved] = tmp_path.glob("logs/cair_handover/RobotPushMultiReach-v0_1/RobotPushMultiReach-v0.zip")
     from sb3_cair.experimental import HandoverCAIR
 
