@@ -36,8 +36,8 @@ from sb3_cair.cair.policies import (
     CnnPolicy,
     MlpPolicy,
     MultiInputPolicy,
+    blend_policy_kwargs,
     pop_blend_settings,
-    renamed_trust_measure,
     validate_kappa,
 )
 from sb3_cair.cair.teach_update import (
@@ -49,9 +49,10 @@ from sb3_cair.cair.teach_update import (
     setup_teach,
     teach_learner,
     train_towards_approved,
+    warn_handover_options,
 )
 from sb3_cair.cair.trust_factors import EngagementTrust, TeacherConsistency
-from sb3_cair.common.collect import FeedbackCollector, merge_policy_options, resolve_policy
+from sb3_cair.common.collect import FeedbackCollector, resolve_policy
 from sb3_cair.common.feedback import FEEDBACK_KEY
 
 SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
@@ -231,14 +232,7 @@ class CAIR(FeedbackCollector, SAC):
         if action_space is not None and not isinstance(action_space, spaces.Box):
             raise ValueError(f"CAIR needs a continuous (Box) action space, got {action_space}.")
         handover = {**HANDOVER_OPTIONS, **getattr(self, "_handover_given", {})}  # (HandoverCAIR's, before this)
-        measure = {"trust": trust, "trust_measure": None if trust_measure == "kl" else trust_measure}
-        renamed_trust_measure(measure, "CAIR")
-        blend = dict(kappa=kappa, trust_measure=measure["trust_measure"] or "kl", trust_filter=handover.pop("trust_filter"))
-        policy_kwargs = dict(policy_kwargs or {})
-        renamed_trust_measure(policy_kwargs, "CAIR's policy_kwargs")
-        policy_kwargs = merge_policy_options("CAIR", policy_kwargs, blend)
-        for name, value in blend.items():
-            policy_kwargs[name] = BLEND_SETTINGS[name][1](value)
+        policy_kwargs = blend_policy_kwargs("CAIR", policy_kwargs, kappa, trust_measure, trust, handover.pop("trust_filter"))
         teach_options = check_options(
             teach_learning_rate=teach_learning_rate, teach_buffer_size=teach_buffer_size, teach_gamma=teach_gamma,
             teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef,
@@ -448,10 +442,8 @@ class CAIR(FeedbackCollector, SAC):
             model = super().load(path, env, device, custom_objects, print_system_info, force_reset, **kwargs)
         migrate_saved_state(model, blend)
         model._sync_blend_settings()
-        lost = [f"{k}={getattr(model, k)!r}" for k, off in HANDOVER_OPTIONS.items() if getattr(model, k, off) != off]
-        if lost and not cls.takes_handover_options:
-            warnings.warn(f"This model was trained with {', '.join(lost)}, which CAIR no longer applies in training: "
-                          "load it with sb3_cair.experimental.HandoverCAIR to go on with them.", stacklevel=2)  # fmt: skip
+        if not cls.takes_handover_options:
+            warn_handover_options(model, HANDOVER_OPTIONS)
         return model
 
     def _excluded_save_params(self) -> list[str]:

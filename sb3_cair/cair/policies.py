@@ -100,6 +100,24 @@ BLEND_SETTINGS = {
 }
 
 
+def blend_policy_kwargs(
+    algo: str, policy_kwargs: dict[str, Any] | None, kappa: Any, trust_measure: Any, trust: Any, trust_filter: Any
+) -> dict[str, Any]:
+    """``policy_kwargs`` with the blend's settings (an algorithm's arguments) added, validated: ``trust``, the old name
+    of ``trust_measure``, moved with a warning (there and in ``policy_kwargs``); a setting given both ways with
+    different values is refused (``merge_policy_options``)."""
+    from sb3_cair.common.collect import merge_policy_options
+
+    measure = {"trust": trust, "trust_measure": None if trust_measure == "kl" else trust_measure}
+    renamed_trust_measure(measure, algo)
+    blend = dict(kappa=kappa, trust_measure=measure["trust_measure"] or "kl", trust_filter=trust_filter)
+    given = dict(policy_kwargs or {})
+    renamed_trust_measure(given, f"{algo}'s policy_kwargs")
+    merged = merge_policy_options(algo, given, blend)
+    merged.update({name: BLEND_SETTINGS[name][1](value) for name, value in blend.items()})
+    return merged
+
+
 def pop_blend_settings(*sources: dict[str, Any]) -> dict[str, Any]:
     """Take the blend's settings out of ``sources`` (``CAIR.load``'s ``custom_objects`` and keywords), validated;
     the same setting given twice with different values is refused."""

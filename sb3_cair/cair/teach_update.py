@@ -16,6 +16,7 @@ CAIR's Teach learner (its update and state), apart from the algorithm that holds
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Any
@@ -290,6 +291,15 @@ def migrate_saved_state(model: CAIR, blend: dict[str, Any]) -> None:
             model.policy.engagement_scale = engagement.factor
     for name, value in blend.items():
         setattr(model.policy, BLEND_SETTINGS[name][0], value)
+
+
+def warn_handover_options(model: CAIR, off: dict[str, Any]) -> None:
+    """Warn that a loaded model was trained with hand-over options (``off``: each one's value when off) that CAIR no
+    longer applies in training, and say how to go on with them."""
+    lost = [f"{k}={getattr(model, k)!r}" for k, value in off.items() if getattr(model, k, value) != value]
+    if lost:
+        warnings.warn(f"This model was trained with {', '.join(lost)}, which CAIR no longer applies in training: "
+                      "load it with sb3_cair.experimental.HandoverCAIR to go on with them.", stacklevel=3)  # fmt: skip
 
 
 #: what ``teach_bc_actions`` may be: the actions ``teach_bc_coef`` pulls Teach's actor towards
