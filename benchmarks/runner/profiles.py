@@ -226,6 +226,8 @@ ENV_LEARNING_ROWS = [
           "ln": ("policy_kwargs:dict(net_arch=[400, 300], critic_layer_norm=True)",),
           "ibrl": ("teach_proposal_target:True",),
           "jsrl": ("env_episode_share:0.25",),
+          # (added when LayerNorm with Env's episodes led on reading B's seeds 0 and 2)
+          "ln-jsrl": ("policy_kwargs:dict(net_arch=[400, 300], critic_layer_norm=True)", "env_episode_share:0.25"),
       }.items()],
 ]  # fmt: skip
 
@@ -500,7 +502,7 @@ PROFILES: dict[str, dict] = {
     # Not run yet: about 25 min a CAIR cell here (estimate).
     "env-learning-bw": {
         "seeds": [0, 1, 2],
-        "rows": ["bw/sac", *[f"bw/cair-seeable-{name}" for name in ("el", "ln", "ibrl", "jsrl")]],
+        "rows": ["bw/sac", *[f"bw/cair-seeable-{name}" for name in ("el", "ln", "jsrl", "ln-jsrl", "ibrl")]],
         "budgets": {"bw": Budget(50_000, 2_500, 5, 10_000)},
         "params": [],
         "folder": "env_learning",
