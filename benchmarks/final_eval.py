@@ -99,7 +99,7 @@ def evaluate_cell(cell: Path, episodes: int) -> dict[str, Any]:
     from diagnose import find_run
     from rl_zoo3.utils import ALGOS
 
-    from sb3_cair.common.evaluation import FINAL_EVALUATION_STEP, final_evaluation
+    from sb3_cair.common.evaluation import final_evaluation_record
     from sb3_cair.zoo import register_cair
 
     th.set_num_threads(1)
@@ -111,19 +111,13 @@ def evaluate_cell(cell: Path, episodes: int) -> dict[str, Any]:
     small = {"buffer_size": 1, **({"teach_buffer_size": 1} if algo.startswith("cair") else {})}
     model = ALGOS[algo].load(model_path, env=venv, device="cpu", **small)
     keys = tuple(_entry(hyperparams.get("monitor_kwargs")).get("info_keywords", ()))
-    found = final_evaluation(model, venv, episodes, seed=int(record["seed"]), info_keys=keys)
+    found = final_evaluation_record(
+        model, venv, episodes, int(record["seed"]), keys, model=str(model_path.relative_to(cell)),
+        command=f"python benchmarks/final_eval.py {shown(cell)}" + (f" --episodes {episodes}" if episodes != 100 else ""),
+        machine=f"{cpu_name()}, {platform.platform()}", code=code_version(),
+    )  # fmt: skip
     venv.close()
-    return {
-        "episodes": episodes,
-        "resets": f"restart_seed({record['seed']}, {FINAL_EVALUATION_STEP})",
-        "num_timesteps": int(model.num_timesteps),
-        "deterministic": True,
-        "model": str(model_path.relative_to(cell)),
-        "command": f"python benchmarks/final_eval.py {shown(cell)}" + (f" --episodes {episodes}" if episodes != 100 else ""),
-        "machine": f"{cpu_name()}, {platform.platform()}",
-        "code": code_version(),
-        **found,
-    }
+    return found
 
 
 def main(argv: list[str] | None = None) -> int:

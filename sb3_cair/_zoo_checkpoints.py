@@ -40,7 +40,7 @@ from sb3_cair.common.checkpoints import (
     reseed_for_restart,
     restart_seed,
 )
-from sb3_cair.common.evaluation import FINAL_EVALUATION_STEP, InfoEvalCallback, final_evaluation
+from sb3_cair.common.evaluation import InfoEvalCallback, final_evaluation_record
 
 PREFIX = "rl_model"  # the zoo's name for its checkpoints
 
@@ -167,17 +167,11 @@ def write_final_evaluation(manager: CheckpointingExperimentManager, model: Any) 
     if isinstance(eval_env, VecNormalize):
         sync_envs_normalization(model.get_env(), eval_env)
     keys = tuple((manager.monitor_kwargs or {}).get("info_keywords", ()))
-    found = final_evaluation(model, eval_env, manager.final_eval_episodes, seed=manager.seed or 0, info_keys=keys)
+    record = final_evaluation_record(model, eval_env, manager.final_eval_episodes, manager.seed or 0, keys)
     eval_env.close()
-    record = {
-        "episodes": manager.final_eval_episodes,
-        "resets": f"restart_seed({manager.seed or 0}, {FINAL_EVALUATION_STEP})",
-        "num_timesteps": int(model.num_timesteps),
-        "deterministic": True,
-        **found,
-    }
     path = Path(manager.save_path) / "final_evaluation.json"
     path.write_text(json.dumps(record, indent=1) + "\n")
-    shown = {name: round(r.get("success_rate", r["mean_return"]), 3) for name, r in found.items()}
+    shown = {name: round(r["success_rate"] if "success_rate" in r else r["mean_return"], 3)
+             for name, r in record.items() if isinstance(r, dict)}  # fmt: skip
     print(f"Final evaluation ({manager.final_eval_episodes} episodes): {shown}; written to {path}")
     return path

@@ -147,14 +147,8 @@ HANDOVER_ROWS = [
     # both learners kept near the actions the blend took (Teach's term on all of its buffer's actions instead of the
     # approved ones, at the shipped 0.4): section 17 found Teach's critic, too, rating its own actor's actions above
     # what they earn whenever success collapsed at the long budget
-    Row(
-        "rpmb",
-        "cair-push-bcboth",
-        "cair_handover",
-        "RobotPushMultiReach-v0",
-        "cair",
-        ("env_bc_coef:0.4", "teach_bc_actions:'taken'"),
-    ),
+    Row("rpmb", "cair-push-bcboth", "cair_handover", "RobotPushMultiReach-v0", "cair",
+        ("env_bc_coef:0.4", "teach_bc_actions:'taken'")),
     # Teach's horizon shortened (teach_gamma 0.9 instead of the reference code's 0.99, fixed before any run): a
     # teacher's +1/-1 judges the step it follows, and a shorter horizon bounds what Teach's critic can over-rate
     # (+-10 instead of +-100) and how far its bootstrap compounds it
@@ -165,38 +159,20 @@ HANDOVER_ROWS = [
     Row("rpmb", "cair-push-cql1", "cair_handover", "RobotPushMultiReach-v0", "cair", ("teach_cql_coef:1.0",)),
     # both learners' pathologies at once, each with the setting that fixed it alone (section 17: teach_gamma 0.9 kept
     # Teach's critic in range while Env's diverged; env_bc_coef 0.4 kept Env's while Teach's collapsed)
-    Row(
-        "rpmb",
-        "cair-push-tgamma09-envbc",
-        "cair_handover",
-        "RobotPushMultiReach-v0",
-        "cair",
-        ("teach_gamma:0.9", "env_bc_coef:0.4"),
-    ),
+    Row("rpmb", "cair-push-tgamma09-envbc", "cair_handover", "RobotPushMultiReach-v0", "cair",
+        ("teach_gamma:0.9", "env_bc_coef:0.4")),
     # the same two values on BipedalWalker-v3, where Env's critic diverged too (section 17: +5,782 at 100,000 steps)
     # and where the paper says CAIR is overtaken: one setting for both tasks, nothing tuned for this one
-    Row(
-        "bw",
-        "cair-seeable-tgamma09-envbc",
-        "cair_handover",
-        "BipedalWalker-v3",
-        "cair",
-        ("teach_gamma:0.9", "env_bc_coef:0.4"),
-    ),
+    Row("bw", "cair-seeable-tgamma09-envbc", "cair_handover", "BipedalWalker-v3", "cair",
+        ("teach_gamma:0.9", "env_bc_coef:0.4")),
     # a teacher who stops (hyperparams/cair_stops.yml: silent after 10,000 signals on reading B, 30,000 on
     # BipedalWalker-v3), with the paper's blend and with the trust following the teacher's engagement
     Row("rpmb", "cair-push-stops", "cair", "RobotPushMultiReach-v0", "cair_stops"),
-    Row(
-        "rpmb",
-        "cair-push-stops-engagement",
-        "cair_handover",
-        "RobotPushMultiReach-v0",
-        "cair_stops",
-        ("engagement_window:1000",),
-    ),
+    Row("rpmb", "cair-push-stops-engagement", "cair_handover", "RobotPushMultiReach-v0", "cair_stops",
+        ("engagement_window:1000",)),
     Row("bw", "cair-seeable-stops", "cair", "BipedalWalker-v3", "cair_stops"),
     Row("bw", "cair-seeable-stops-engagement", "cair_handover", "BipedalWalker-v3", "cair_stops", ("engagement_window:2000",)),
-]
+]  # fmt: skip
 # Env learning from the blend's data (issue 49), each mechanism alone on the shipped CAIR entry, then together: LayerNorm
 # in both critics (RLPD), Teach's proposal in Env's TD target (IBRL), Env acting alone on a quarter of the training
 # episodes (Jump-Start RL / tandem RL's "a share of its own actions"; 0.25 fixed before any run). Small networks

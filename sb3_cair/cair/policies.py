@@ -100,6 +100,14 @@ BLEND_SETTINGS = {
 }
 
 
+def trust_measure_of(trust_measure: str, trust: str | None, where: str) -> str:
+    """The measure an algorithm, policy or function was given: ``trust_measure``, or ``trust`` (its old name, with a
+    ``FutureWarning``) where only that was given; both, differently, is a ``ValueError`` (``renamed_trust_measure``)."""
+    given = {"trust": trust, "trust_measure": None if trust_measure == "kl" else trust_measure}
+    renamed_trust_measure(given, where)
+    return given["trust_measure"] or "kl"
+
+
 def blend_policy_kwargs(
     algo: str, policy_kwargs: dict[str, Any] | None, kappa: Any, trust_measure: Any, trust: Any, trust_filter: Any
 ) -> dict[str, Any]:
@@ -108,9 +116,7 @@ def blend_policy_kwargs(
     different values is refused (``merge_policy_options``)."""
     from sb3_cair.common.collect import merge_policy_options
 
-    measure = {"trust": trust, "trust_measure": None if trust_measure == "kl" else trust_measure}
-    renamed_trust_measure(measure, algo)
-    blend = dict(kappa=kappa, trust_measure=measure["trust_measure"] or "kl", trust_filter=trust_filter)
+    blend = dict(kappa=kappa, trust_measure=trust_measure_of(trust_measure, trust, algo), trust_filter=trust_filter)
     given = dict(policy_kwargs or {})
     renamed_trust_measure(given, f"{algo}'s policy_kwargs")
     merged = merge_policy_options(algo, given, blend)
@@ -175,9 +181,7 @@ def cair_blend(
     :return: the blended mean and the per-dimension trust ``delta``
     """
     if trust is not None:
-        given = {"trust": trust, "trust_measure": trust_measure if trust_measure != "kl" else None}
-        renamed_trust_measure(given, "cair_blend")
-        trust_measure = given["trust_measure"] or "kl"
+        trust_measure = trust_measure_of(trust_measure, trust, "cair_blend")
     if kappa == 0.0:
         return mean_env, th.zeros_like(mean_env)
     squared_gap = (mean_teach - mean_env) ** 2
@@ -235,9 +239,7 @@ class CAIRPolicy(SACPolicy):
         critic_layer_norm: bool = False,
         **kwargs: Any,
     ):
-        renamed = {"trust": kwargs.pop("trust", None), "trust_measure": trust_measure if trust_measure != "kl" else None}
-        renamed_trust_measure(renamed, "CAIRPolicy")
-        trust_measure = renamed["trust_measure"] or "kl"
+        trust_measure = trust_measure_of(trust_measure, kwargs.pop("trust", None), "CAIRPolicy")
         if not isinstance(critic_layer_norm, bool):
             raise ValueError(f"critic_layer_norm must be True or False, got {critic_layer_norm!r}.")
         self.critic_layer_norm = critic_layer_norm

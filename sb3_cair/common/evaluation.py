@@ -252,9 +252,11 @@ class InfoEvalCallback(EvalCallback):
         """Append this evaluation's ``value`` to ``kept``, first filling the evaluations made before it was kept (a run
         resumed from a file written before the array existed) with NaN: one per evaluation, or one per episode for an
         array of episodes."""
-        missing = len(self.evaluations_timesteps) - 1 - len(kept)
-        blank = [float("nan")] * self.n_eval_episodes if isinstance(value, list) else float("nan")
-        kept += [list(blank) if isinstance(blank, list) else blank for _ in range(max(missing, 0))]
+        missing = max(len(self.evaluations_timesteps) - 1 - len(kept), 0)
+        if isinstance(value, list):
+            kept += [[float("nan")] * self.n_eval_episodes for _ in range(missing)]
+        else:
+            kept += [float("nan")] * missing
         kept.append(value)
 
     def _save(self) -> None:
@@ -367,3 +369,19 @@ def final_evaluation(
                 result[key] = float(np.mean([float(info[key]) for info in last_infos]))
         found[learner] = result
     return found
+
+
+def final_evaluation_record(
+    model: Any, eval_env: Any, n_episodes: int, seed: int, info_keys: Sequence[str] = (), /, **about: Any
+) -> dict[str, Any]:
+    """:func:`final_evaluation` as ``final_evaluation.json`` keeps it: the episodes, which resets, the model's step
+    count, then ``about`` (what made it, where), then each policy's results."""
+    found = final_evaluation(model, eval_env, n_episodes, seed=seed, info_keys=info_keys)
+    return {
+        "episodes": n_episodes,
+        "resets": f"restart_seed({seed}, {FINAL_EVALUATION_STEP})",
+        "num_timesteps": int(model.num_timesteps),
+        "deterministic": True,
+        **about,
+        **found,
+    }

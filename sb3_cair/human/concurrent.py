@@ -37,6 +37,8 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Conve
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
+from sb3_cair.human.source import HOLDS
+
 #: The logger's methods both threads call (locked: a dump must not iterate while an update records).
 LOGGER_METHODS = ("record", "record_mean", "dump")
 
@@ -127,8 +129,8 @@ class ConcurrentLearner:
         if isinstance(min_share, bool) or not isinstance(min_share, (int, float)) or not 0.0 <= min_share <= 1.0:
             raise ValueError(f"min_share must be a share in [0, 1] of the asked updates per step, got {min_share!r}.")
         self.actor_late, self.min_share = actor_late, float(min_share)
-        if not callable(hold) and hold not in ("pace", "updates"):
-            raise ValueError(f"hold must be 'pace', 'updates' or a function that says which, got {hold!r}.")
+        if not callable(hold) and hold not in HOLDS:
+            raise ValueError(f"hold must be one of {HOLDS} or a function that says which, got {hold!r}.")
         self.hold = hold
         self.held_for_updates = 0.0  # seconds the acting thread waited for the learner (hold="updates")
         self._updated = threading.Event()
@@ -222,10 +224,12 @@ class ConcurrentLearner:
 
     # ------------------------------------------------------------------ the learner's side
 
-    def _owed(self, share: float = 1.0) -> bool:
-        """Whether fewer updates were made than ``share`` of those asked for the steps since learning started."""
+    def _owed(self, share: float = 1.0, slack: float = 0.0) -> bool:
+        """Whether fewer updates were made than ``share`` of those asked for the steps since learning started, less
+        ``slack`` updates."""
         start = self._counted_from
-        return start is not None and self.updates < share * self.updates_per_step * (self.model.num_timesteps - start)
+        asked = share * self.updates_per_step * (self.model.num_timesteps - start) if start is not None else 0.0
+        return start is not None and self.updates < asked - slack
 
     def _holding_updates(self) -> bool:
         return (self.hold() if callable(self.hold) else self.hold) == "updates"
@@ -235,14 +239,10 @@ class ConcurrentLearner:
         if not self._holding_updates():
             return
         started = time.perf_counter()
-        while self._owed_more_than(1.0) and not self._stop.is_set() and self.error is None:
+        while self._owed(slack=1.0) and not self._stop.is_set() and self.error is None:
             self._updated.wait(timeout=0.05)
             self._updated.clear()
         self.held_for_updates += time.perf_counter() - started
-
-    def _owed_more_than(self, slack: float) -> bool:
-        start = self._counted_from
-        return start is not None and self.updates < self.updates_per_step * (self.model.num_timesteps - start) - slack
 
     def _learn(self) -> None:
         model = self.model

@@ -185,19 +185,18 @@ class FeedbackSource:
                 self._control("mode", mode, client)
 
     def set_pace(self, steps_per_second: float, client: str = "") -> None:
-        pace = check_pace(steps_per_second)
+        self._set_control("pace", "_pace", check_pace(steps_per_second), client)
+
+    def _set_control(self, kind: str, attribute: str, value: Any, client: str) -> None:
+        """Set a control (a checked ``value``) and log its change, if it changes."""
         with self._lock:
-            if pace != self._pace:
-                self._pace = pace
-                self._control("pace", pace, client)
+            if value != getattr(self, attribute):
+                setattr(self, attribute, value)
+                self._control(kind, value, client)
 
     def set_hold(self, hold: str, client: str = "") -> None:
         """What to keep when learning falls behind: ``"pace"`` or ``"updates"`` (see the constructor)."""
-        hold = check_hold(hold)
-        with self._lock:
-            if hold != self._hold:
-                self._hold = hold
-                self._control("hold", hold, client)
+        self._set_control("hold", "_hold", check_hold(hold), client)
 
     @property
     def hold(self) -> str:
