@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from sb3_cair.human.guard import check_remote
+from sb3_cair.human.progress import episode_record, no_teacher_reference
 from sb3_cair.human.source import HOLDS, MAX_PACE
 from sb3_cair.human.summary import history_from_session, rolling_mean, summary_figure  # noqa: F401  (re-exported)
 from sb3_cair.human.teacher import PERSON_WINDOW
@@ -307,7 +308,7 @@ def main(argv: list[str] | None = None) -> None:
     holder["learner"] = learner
     history: dict[str, list] = {"step": [], "feedback": [], "trust": [], "episode_end_step": [], "episode_success": [],
                                 "episode_return": [], "over_time": [], "episode_ever_at_goal": [],
-                                "episode_ball_off_table": []}  # fmt: skip
+                                "episode_ball_off_table": [], "episodes": []}  # fmt: skip
 
     class Track(BaseCallback):
         def _on_step(self) -> bool:
@@ -327,11 +328,21 @@ def main(argv: list[str] | None = None) -> None:
                 for key in ("ever_at_goal", "ball_off_table"):  # (Robot Push Multi: what the ball did)
                     history[f"episode_{key}"].append(float(info.get(key, np.nan)))
                 history["episode_return"].append(float(info.get("episode", {}).get("r", np.nan)))
+                first = history["episode_end_step"][-2] if len(history["episode_end_step"]) > 1 else 0
+                length = max(1, self.num_timesteps - first)  # this episode's steps: the last entries
+                credited = history["feedback"][-length:]
+                trusts = [t for t in history["trust"][-length:] if np.isfinite(t)]
+                record = episode_record(len(history["episode_end_step"]) - 1, self.num_timesteps, info,
+                                        good=sum(v > 0 for v in credited), bad=sum(v < 0 for v in credited),
+                                        trust=float(np.mean(trusts)) if trusts else None)  # fmt: skip
+                history["episodes"].append(record)
+                source.add_episode(record)  # the page's live view
             return not source.closed
 
     server = TeachingServer(source, host=args.host, port=args.port, allow_remote=args.listen_anywhere,
                             task=task_line(args.env), allowed_hosts=args.allowed_host,
-                            single_teacher=args.single_teacher, saved_to=str(run_dir))  # fmt: skip
+                            single_teacher=args.single_teacher, saved_to=str(run_dir),
+                            reference=no_teacher_reference(args.env))  # fmt: skip
     url = server.start()
     print(f"Teach at {url}  (keys: k / up = good, j / down = bad, t = toggle mode, c = clear, space = pause)", flush=True)
     if not args.start_now:
@@ -360,6 +371,8 @@ def main(argv: list[str] | None = None) -> None:
             "presses_about_no_transition": recorder.dropped_presses,
             "feedback_steps": int(sum(v != 0 for v in history["feedback"])),
             "episodes": len(history["episode_end_step"]),
+            "per_episode": history["episodes"],  # each episode's end step, return, success, credited signals, trust
+            "no_teacher_reference": (no_teacher_reference(args.env) or {}).get("source"),
             "success_rate_last_10": float(np.nanmean(history["episode_success"][-10:]))
             if history["episode_success"]
             else None,
@@ -382,7 +395,9 @@ def main(argv: list[str] | None = None) -> None:
         (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
         if history["step"]:
             session = load_session(run_dir / "session.jsonl")
-            summary_figure({**history, **history_from_session(session)}, run_dir / "summary.png")
+            summary_figure(
+                {**history, **history_from_session(session)}, run_dir / "summary.png", reference=no_teacher_reference(args.env)
+            )
         print(f"Saved {run_dir}: {json.dumps(summary)}", flush=True)
 
 

@@ -625,3 +625,7 @@ def test_tamer_diagnose_scores_h_on_each_cells_own_states(tmp_path):
     )
     assert len(states) == cell["own_states"]["states"]
     assert cell["own_states"]["majority_class_share"] == pytest.approx(np.bincount(actions).max() / len(actions))
+
+
+def test_the_teaching_pages_no_teacher_reference_equals_its_regeneration_from_the_cells():
+    assert "matches the cells" in run(["benchmarks/no_teacher_reference.py", "--check"])

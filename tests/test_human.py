@@ -460,6 +460,13 @@ def test_teach_command_trains_live_and_saves_model_session_and_summary(tmp_path)
     assert summary["presses_about_no_transition"] == 0
     assert summary["over_time"] and all(r["steps_per_second_asked"] == 30 for r in summary["over_time"])
     assert summary["over_time"][-1]["step"] <= 120 and summary["over_time"][-1]["updates_per_step"] is not None
+    # Each finished episode, as the page's live view drew it: its end, the ball, the signals credited in it.
+    assert len(summary["per_episode"]) == summary["episodes"] >= 1
+    first_episode = summary["per_episode"][0]
+    assert first_episode["episode"] == 0 and 0 < first_episode["end_step"] <= 120
+    assert first_episode["success"] in (0.0, 1.0) and first_episode["ever_at_goal"] in (0.0, 1.0)
+    assert sum(e["good"] + e["bad"] for e in summary["per_episode"]) <= summary["feedback_steps"]
+    assert summary["no_teacher_reference"].startswith("benchmarks/results/")
     assert (run_dir / "model.zip").exists() and (run_dir / "summary.png").stat().st_size > 1000
     session = load_session(run_dir / "session.jsonl")
     assert len(session.steps) == 120 and [p["value"] for p in session.presses] == [1, -1]
@@ -591,6 +598,7 @@ def test_a_session_killed_by_sigterm_or_sighup_saves_model_session_and_summary(t
 def test_the_summary_figure_draws_the_tasks_own_measure_and_no_empty_panel(tmp_path):
     from PIL import Image
 
+    from sb3_cair.human.progress import no_teacher_reference
     from sb3_cair.teach import rolling_mean, summary_figure
 
     np.testing.assert_allclose(rolling_mean([1.0, 0.0, np.nan, 1.0], window=2), [1.0, 0.5, 0.0, 1.0])
@@ -607,7 +615,34 @@ def test_the_summary_figure_draws_the_tasks_own_measure_and_no_empty_panel(tmp_p
         "episode_ball_off_table": [1.0, 0.0] * 6,
     }
     walker = {**base, "trust": [float("nan")] * 1200, "episode_success": [float("nan")] * episodes}
-    summary_figure(robot, tmp_path / "robot.png")
+    summary_figure(robot, tmp_path / "robot.png", reference=no_teacher_reference("RobotPushMultiReach-v0"))
     summary_figure(walker, tmp_path / "walker.png")  # no trust recorded, no success: two panels, not four
     with Image.open(tmp_path / "robot.png") as robot_png, Image.open(tmp_path / "walker.png") as walker_png:
         assert robot_png.size[1] == 750 and walker_png.size[1] == 500
+
+
+def test_episode_records_are_json_and_the_no_teacher_reference_covers_every_task_id():
+    from sb3_cair.human.progress import episode_record, no_teacher_reference, reference_at
+
+    info = {"episode": {"r": -12.5, "l": 100}, "is_success": 1.0, "ever_at_goal": True, "ball_off_table": float("nan")}
+    record = episode_record(3, 400, info, good=2, bad=1, trust=float("nan"))
+    assert record == {"episode": 3, "end_step": 400, "return": -12.5, "length": 100, "success": 1.0, "good": 2,
+                      "bad": 1, "trust": None, "ever_at_goal": 1.0, "ball_off_table": None}  # fmt: skip
+    assert "ever_at_goal" not in episode_record(0, 1, {"episode": {"r": 3.0, "l": 1}})  # (BipedalWalker-v3: no ball)
+    json.dumps(record, allow_nan=False)
+    walker = no_teacher_reference("BipedalWalker-v3")
+    assert walker["measure"] == "return" and walker["steps"] == sorted(walker["steps"])
+    assert all(lo <= m <= hi for lo, m, hi in zip(walker["low"], walker["mean"], walker["high"], strict=True))
+    for env_id in ("RobotPushMulti-v0", "RobotPushMultiGoal-v0", "RobotPushMultiReach-v0", "RobotPushMultiReachGoal-v0",
+                   "RobotPushMultiDiscrete-v0"):  # fmt: skip
+        reference = no_teacher_reference(env_id)
+        assert reference["measure"] == "success" and reference["env_id"] == env_id
+        assert all(0.0 <= v <= 1.0 for v in reference["mean"])
+    goal, reach = no_teacher_reference("RobotPushMultiReachGoal-v0"), no_teacher_reference("RobotPushMultiReach-v0")
+    assert goal["steps"] == reach["steps"] and goal["mean"] == reach["mean"]
+    assert no_teacher_reference("CartPole-v1") is None
+    first, second = walker["steps"][:2]
+    assert reference_at(walker, first) == walker["mean"][0] and reference_at(walker, first - 1) is None
+    middle = reference_at(walker, (first + second) // 2)
+    assert min(walker["mean"][:2]) <= middle <= max(walker["mean"][:2])
+    assert reference_at(None, 10) is None and reference_at(walker, walker["steps"][-1] + 1) is None

@@ -322,3 +322,65 @@ def test_the_robot_waits_for_the_start_a_second_page_only_watches_and_caps_lock_
         recorder.close()
     presses = load_session(tmp_path / "session.jsonl").presses
     assert [p["value"] for p in presses] == [1, -1] and len({p["client"] for p in presses}) == 1  # the first page's
+
+
+# Count the canvas's pixels of the live view's colours: the episodes' orange and the reference's grey.
+COLOURED_PIXELS = """() => {
+  const c = document.getElementById("chart"), d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+  let orange = 0, grey = 0;
+  for (let i = 0; i < d.length; i += 4) {
+    const [r, g, b] = [d[i], d[i + 1], d[i + 2]];
+    if (r > 200 && g > 120 && g < 190 && b < 60) { orange += 1; }
+    if (r > 170 && Math.abs(r - g) < 6 && Math.abs(g - b) < 6) { grey += 1; }
+  }
+  return {orange, grey};
+}"""
+
+
+@pytest.mark.parametrize("env_id", ["RobotPushMultiReach-v0", "BipedalWalker-v3"])
+def test_the_live_view_draws_each_episode_its_mean_and_the_same_entry_without_a_teacher(tmp_path, env_id):
+    from playwright.sync_api import sync_playwright
+
+    from sb3_cair.human.progress import episode_record, no_teacher_reference
+
+    ball = env_id.startswith("RobotPushMulti")
+    source = FeedbackSource(steps_per_second=20)
+    env = HumanTeacher(Ticker(), source)
+    reference = no_teacher_reference(env_id)
+    server = TeachingServer(source, reference=reference)
+    url = server.start()
+    worker, stop = start_stepping(env, source)
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium_path(), args=["--no-sandbox"])
+            page = browser.new_page(viewport={"width": 1100, "height": 900})
+            page.goto(url)
+            page.wait_for_function("() => window.teachingPage.frames > 2 && window.teachingPage.reference", timeout=20_000)
+            assert page.inner_text("#last-episode") == "-" and page.evaluate(COLOURED_PIXELS)["orange"] == 0
+            assert f"Dashed: {reference['label']}, at the same step count" in page.inner_text("#reference-legend")
+            for i in range(12):  # what the command adds at each episode's end
+                info = {"episode": {"r": -100.0 + 20 * i, "l": 500}, "is_success": float(i % 3 == 0)}
+                if ball:
+                    info.update(ever_at_goal=i % 3 == 0, ball_off_table=i % 4 == 1)
+                source.add_episode(episode_record(i, 500 * (i + 1), info, good=i, bad=1, trust=0.01))
+            page.wait_for_function("() => window.teachingPage.episodes === 12")
+            last = "ball never at a goal" if ball else "return 120.0"  # (episode 11: no goal, on the table)
+            assert page.inner_text("#last-episode") == f"{last}; good 11, bad 1 steps"
+            assert "(12 so far)" in page.inner_text("#chart-legend")
+            assert ("success (1: the ball reached a goal)" if ball else "one episode's return") in page.inner_text(
+                "#chart-legend"
+            )
+            drawn = page.evaluate(COLOURED_PIXELS)
+            assert drawn["orange"] > 100 and drawn["grey"] > 30, drawn
+            page.screenshot(path=str(tmp_path / "live_view.png"), full_page=True)
+            page.reload()  # the episodes come again, once
+            page.wait_for_function("() => window.teachingPage.episodes === 12 && window.teachingPage.frames > 2")
+            page.wait_for_timeout(600)
+            assert page.evaluate("window.teachingPage.episodes") == 12
+            browser.close()
+    finally:
+        stop.set()
+        worker.join(timeout=20)
+        server.stop()
+        env.close()
+    assert (tmp_path / "live_view.png").stat().st_size > 10_000

@@ -125,6 +125,8 @@ class TeachingServer:
         finds it still held)
     :param single_teacher: only one page at a time may teach (see the module docstring); False: every page may
     :param saved_to: where the session is saved, told to the pages when the run has ended (``None``: not told)
+    :param reference: what the same entry reached without a teacher, drawn beside the session's episodes by the
+        page's live view (:func:`sb3_cair.human.progress.no_teacher_reference`; ``None``: nothing drawn)
     """
 
     #: the messages that drive the session (refused from a page that watches)
@@ -144,6 +146,7 @@ class TeachingServer:
         hold_grace: float = 2.0,
         single_teacher: bool = False,
         saved_to: str | None = None,
+        reference: dict[str, Any] | None = None,
     ):
         check_remote(host, allow_remote)
         if token is not None and (not isinstance(token, str) or not token.isascii() or not token.strip()):
@@ -164,6 +167,7 @@ class TeachingServer:
         self.rejected_count = 0
         self.clients: set[str] = set()
         self.single_teacher, self.saved_to = bool(single_teacher), saved_to
+        self.reference = reference
         #: the page that teaches, with ``single_teacher`` (None: none does now)
         self.teacher: str | None = None
         self._server: Any = None
@@ -311,8 +315,11 @@ class TeachingServer:
         return "teach" if not self.single_teacher or self.teacher == client else "watch"
 
     async def _send_updates(self, ws: Any, client: str = "") -> None:
-        """The controls on connect and on each change, the pages open, every new frame, and "ended" at the end."""
-        seq, version, pages = -1, -1, None
+        """The controls on connect and on each change, the pages open, the no-teacher reference on connect, the
+        episodes (all on connect, then each as it ends), every new frame, and "ended" at the end."""
+        seq, version, pages, episodes = -1, -1, None, 0
+        if self.reference is not None:
+            await ws.send_text(json.dumps({"type": "reference", **self.reference}))
         while True:
             if self.source.controls_version != version:
                 version = self.source.controls_version
@@ -320,6 +327,10 @@ class TeachingServer:
             if (len(self.clients), self.role(client)) != pages:
                 pages = (len(self.clients), self.role(client))
                 await ws.send_text(json.dumps({"type": "pages", "open": pages[0], "role": pages[1]}))
+            if self.source.episode_count > episodes:
+                new = self.source.episodes(episodes)
+                await ws.send_text(json.dumps({"type": "episodes", "first": episodes, "episodes": new}))
+                episodes += len(new)
             if self.source.closed:
                 ended = {"type": "ended", **({"saved_to": self.saved_to} if self.saved_to is not None else {})}
                 await ws.send_text(json.dumps(ended))

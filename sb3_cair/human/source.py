@@ -6,7 +6,8 @@ the other.
 It holds the person's presses (each time-stamped on arrival with the source's clock), the toggle state (the value
 held until changed or cleared), the session's controls (pause, pace, mode, "stop teaching", each change logged as a
 :class:`Control` for the session record), and what the page shows (the latest frame and the step, episode, return
-and trust). A page's server waits on :meth:`FeedbackSource.wait_for_update` for the next frame or control change.
+and trust), and the session's episodes so far (:meth:`FeedbackSource.add_episode`: what the live view of the page
+draws). A page's server waits on :meth:`FeedbackSource.wait_for_update` for the next frame or control change.
 """
 
 from __future__ import annotations
@@ -128,6 +129,7 @@ class FeedbackSource:
         self._frame: Frame | None = None
         self._log: list[Press] = []  # every signal, for the session record (taken with take_log)
         self._signals = 0  # every signal taken since the session began (all pages; the pages show it)
+        self._episodes: list[dict[str, Any]] = []  # one record per finished episode (the page's live view)
         self.frame_latencies: deque[float] = deque(maxlen=10_000)  # seconds from publish to shown on a page
 
     # ------------------------------------------------------------------ the person's side
@@ -316,6 +318,21 @@ class FeedbackSource:
 
     def latest(self) -> Frame | None:
         return self._frame
+
+    def add_episode(self, record: dict[str, Any]) -> None:
+        """A finished episode's record (its end step, return, success, presses...: JSON values), for the pages."""
+        with self._lock:
+            self._episodes.append(dict(record))
+            self._changed.notify_all()
+
+    def episodes(self, since: int = 0) -> list[dict[str, Any]]:
+        """The records of the episodes from index ``since`` on (all of them by default), oldest first."""
+        with self._lock:
+            return list(self._episodes[since:])
+
+    @property
+    def episode_count(self) -> int:
+        return len(self._episodes)
 
     @property
     def controls_version(self) -> int:

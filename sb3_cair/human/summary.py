@@ -22,12 +22,13 @@ def rolling_mean(values: list[float], window: int = 10) -> np.ndarray:
     return out
 
 
-def summary_figure(history: dict[str, list], path: Path) -> None:
+def summary_figure(history: dict[str, list], path: Path, reference: dict[str, Any] | None = None) -> None:
     """
     The session at a glance, one panel each, a panel only where the session has its data: the person's presses per
     episode (toggle holds shaded); the task's own measure per episode with its mean over the last 10 (on Robot Push
-    Multi whether the ball reached a goal and left the table, and the success; elsewhere the return); the trust.
-    Pauses are grey spans on every panel, stopping teaching a dashed line.
+    Multi whether the ball reached a goal and left the table, and the success; elsewhere the return), with
+    ``reference`` (:func:`sb3_cair.human.progress.no_teacher_reference`: the same entry without a teacher) dashed
+    over the session's steps; the trust. Pauses are grey spans on every panel, stopping teaching a dashed line.
     """
     import matplotlib
 
@@ -69,6 +70,11 @@ def summary_figure(history: dict[str, list], path: Path) -> None:
         measure.plot(ends, returns, ".", ms=4, color="tab:orange", alpha=0.5)
         measure.plot(ends, rolling_mean(list(returns)), color="tab:orange", label="return (mean of 10)")
         measure.set_ylabel("return per episode")
+    if reference is not None and len(ends) and reference["measure"] == ("success" if ball else "return"):
+        steps = np.asarray(reference["steps"], dtype=float)
+        shown = steps <= max(ends.max(), steps[0])  # up to the session's steps (its first point at least)
+        measure.plot(steps[shown], np.asarray(reference["mean"], dtype=float)[shown], "--", color="grey", marker="o",
+                     ms=3, label=reference["label"])  # fmt: skip
     if len(ends):
         measure.legend(loc="upper left", fontsize="small")
     if "trust" in panels:
