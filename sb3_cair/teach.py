@@ -13,7 +13,8 @@ the teacher. On exit (the run's
 ``-n`` steps, or Ctrl-C) it saves, in ``<out>/<env>_<time>/``: the model (``model.zip``), the session
 (``session.jsonl``, every press and step, see :mod:`sb3_cair.human.session`), ``summary.json`` and ``summary.png``
 (the presses and toggle holds, return and success per episode, pauses and stop-teaching, and trust when
-the learner has one).
+the learner has one). A checkpoint every ``--checkpoint-every`` steps and at the end lets a session that died anyway,
+or ended, go on: ``python -m sb3_cair.teach --resume <out>/<env>_<time>`` (:mod:`sb3_cair.human.resume`).
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from sb3_cair.human.guard import check_remote
-from sb3_cair.human.progress import episode_record, no_teacher_reference
+from sb3_cair.human.progress import new_history, no_teacher_reference, session_tracker
 from sb3_cair.human.source import HOLDS, MAX_PACE
 from sb3_cair.human.summary import history_from_session, rolling_mean, summary_figure  # noqa: F401  (re-exported)
 from sb3_cair.human.teacher import PERSON_WINDOW
@@ -67,7 +68,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="python -m sb3_cair.teach", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--env", required=True, help="a registered env id (it must render rgb_array frames)")
+    parser.add_argument("--env", default=None, help="a registered env id (it must render rgb_array frames)")
+    parser.add_argument("--resume", default=None, metavar="RUN_DIR",
+                        help="go on with a session that ended or died, from its latest checkpoint, with its env, algo "
+                        "and hyperparameters (-n: the total steps; default: the session's)")  # fmt: skip
+    parser.add_argument("--checkpoint-every", type=int, default=1000, metavar="STEPS",
+                        help="steps between the checkpoints --resume goes on from (and one at the end; 0: none)")  # fmt: skip
     parser.add_argument("--algo", default="cair", choices=ALGOS)
     parser.add_argument("-conf", "--conf-file", default=None, help="a shipped hyperparameter file by name, or a path")
     parser.add_argument("-params", "--hyperparams", nargs="+", default=[], metavar="KEY:VALUE", help="overrides")
@@ -101,6 +107,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--out", default="teach_runs", help="folder for the run's files")
     args = parser.parse_args(argv)
     try:  # refused here, in one line, before the learner is imported or anything is written
+        if (args.env is None) == (args.resume is None):
+            raise ValueError("give --env ENV_ID for a new session, or --resume RUN_DIR to go on with one.")
+        if args.resume is not None and (args.hyperparams or args.conf_file):
+            raise ValueError("--resume goes on with the session's own hyperparameters: -params and -conf do not apply.")
+        if args.checkpoint_every < 0:
+            raise ValueError(f"--checkpoint-every takes 0 (none) or a number of steps, got {args.checkpoint_every}.")
         check_remote(args.host, args.listen_anywhere)
         if args.frame_size is not None and not 64 <= args.frame_size <= 2048:
             raise ValueError(f"--frame-size takes 64 to 2048 pixels, got {args.frame_size}.")
@@ -252,42 +264,66 @@ def finite_or_none(value: Any) -> Any:
     return value
 
 
-def main(argv: list[str] | None = None) -> None:
-    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering, before MuJoCo is imported
-    args = parse_args(argv)
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    from sb3_cair.human import FeedbackSource, HumanTeacher, SessionRecorder, load_session
-    from sb3_cair.human.concurrent import ConcurrentLearner
-    from sb3_cair.human.server import TeachingServer
-    from sb3_cair.zoo import ALGORITHMS
-
+def plan_session(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any], str, int, int, Path]:
+    """
+    What a session runs (``args`` as :func:`parse_args` gives them): the resume point (None for a new session), the
+    task's env, the hyperparameters, the policy, the total steps, the steps already made and the run folder (made
+    for a new session). A refusal (SystemExit) leaves nothing behind.
+    """
+    point = None
     try:  # before anything is said or written: a refusal leaves nothing behind
+        if args.resume is not None:
+            from sb3_cair.human.resume import resume_point
+
+            point = resume_point(args.resume)
+            header = point["header"]
+            args.env, args.algo, args.window, args.learner = (header[k] for k in ("env_id", "algo", "window", "learner"))
+            args.seed = header.get("seed") if args.seed is None else args.seed
         task_env = make_env(args.env, args.frame_size)
     except ValueError as error:
         raise SystemExit(f"python -m sb3_cair.teach: error: {error}") from None
-    params = hyperparameters(args.algo, args.env, args.conf_file, args.hyperparams)
-    n_timesteps = int(args.n_timesteps if args.n_timesteps is not None else params.pop("n_timesteps", 100_000))
-    params.pop("n_timesteps", None)
+    params = hyperparameters(args.algo, args.env, args.conf_file, args.hyperparams) if point is None else {}
+    entry_steps = params.pop("n_timesteps", 100_000) if point is None else point["header"].get("n_timesteps", 100_000)
+    n_timesteps = int(args.n_timesteps if args.n_timesteps is not None else entry_steps)
     policy = params.pop("policy", "MlpPolicy")
     overridden = {override.partition(":")[0] for override in args.hyperparams}
-    live_defaults = live_settings(args.algo, params, overridden, tuple(args.window))
+    live_defaults = live_settings(args.algo, params, overridden, tuple(args.window)) if point is None else {}
     params.update(live_defaults)
     if live_defaults:
         print("Live-session settings (-params overrides them): "
               + ", ".join(f"{k}={v}" for k, v in live_defaults.items()), flush=True)  # fmt: skip
-    starts = int(params.get("learning_starts", 100))
-    short = short_session_warning(n_timesteps, starts)
-    if short is not None:
-        print(f"Warning: {short}", file=sys.stderr, flush=True)
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    run_dir = Path(args.out) / f"{args.env}_{stamp}"
-    run_dir.mkdir(parents=True, exist_ok=False)
+    done = point["num_timesteps"] if point is not None else 0
+    if n_timesteps <= done:
+        raise SystemExit(f"python -m sb3_cair.teach: error: the session has made {done} of its {n_timesteps} steps: "
+                         "give -n with a larger total to go on.")  # fmt: skip
+    if point is None:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        run_dir = Path(args.out) / f"{args.env}_{stamp}"
+        run_dir.mkdir(parents=True, exist_ok=False)
+    else:
+        run_dir = Path(args.resume)
+        print(f"Resuming {run_dir} from its checkpoint at step {done} (of {n_timesteps}).", flush=True)
 
+    return point, task_env, params, policy, n_timesteps, done, run_dir
+
+
+def main(argv: list[str] | None = None) -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering, before MuJoCo is imported
+    args = parse_args(argv)
+    from sb3_cair.common.checkpoints import load_latest_checkpoint
+    from sb3_cair.human import FeedbackSource, HumanTeacher, SessionRecorder, load_session
+    from sb3_cair.human.concurrent import ConcurrentLearner
+    from sb3_cair.human.resume import CHECKPOINTS, PREFIX, LiveCheckpoint, sessions_of, sittings_history
+    from sb3_cair.human.server import TeachingServer
+    from sb3_cair.zoo import ALGORITHMS
+
+    point, task_env, params, policy, n_timesteps, done, run_dir = plan_session(args)
     source = FeedbackSource(steps_per_second=args.steps_per_second, wait_for_start=not args.start_now, hold=args.hold)
-    recorder = SessionRecorder(run_dir / "session.jsonl", clock_start=source.clock(), env_id=args.env, algo=args.algo,
-                               window=list(args.window), steps_per_second=args.steps_per_second, seed=args.seed,
-                               learner=args.learner,
+    name = f"session-{len(sessions_of(run_dir)) + 1}.jsonl" if point is not None else "session.jsonl"
+    recorder = SessionRecorder(run_dir / name, clock_start=source.clock(),
+                               env_id=args.env, algo=args.algo, window=list(args.window),
+                               steps_per_second=args.steps_per_second, seed=args.seed, learner=args.learner,
+                               n_timesteps=n_timesteps, resumes_from=done,
                                hyperparameters={k: repr(v) for k, v in params.items()})  # fmt: skip
     holder: dict[str, Any] = {}
 
@@ -300,44 +336,26 @@ def main(argv: list[str] | None = None) -> None:
                 "updates_per_step_asked": asked, "learning_starts": starts}  # fmt: skip
 
     env = HumanTeacher(task_env, source, window=tuple(args.window), recorder=recorder, status=status)
-    model = ALGORITHMS[args.algo](policy, env, seed=args.seed, verbose=0, **params)
+    if point is None:
+        model = ALGORITHMS[args.algo](policy, env, seed=args.seed, verbose=0, **params)
+        history = new_history()
+    else:
+        model = load_latest_checkpoint(run_dir / CHECKPOINTS, env=env, name_prefix=PREFIX)
+        history = point["history"]
+        env.transitions, env.episode = done, len(history["episode_end_step"])  # (the steps numbered on)
+        for record in history["episodes"]:
+            source.add_episode(record)
+    starts = int(model.learning_starts)
+    short = short_session_warning(n_timesteps, starts)
+    if short is not None:
+        print(f"Warning: {short}", file=sys.stderr, flush=True)
     holder["model"] = model
     learner = None
     if args.learner == "thread":  # the page's choice of what to keep is read at every step
         learner = ConcurrentLearner(model, actor_late=lambda: env.lagging, hold=lambda: source.hold)
     holder["learner"] = learner
-    history: dict[str, list] = {"step": [], "feedback": [], "trust": [], "episode_end_step": [], "episode_success": [],
-                                "episode_return": [], "over_time": [], "episode_ever_at_goal": [],
-                                "episode_ball_off_table": [], "episodes": []}  # fmt: skip
-
-    class Track(BaseCallback):
-        def _on_step(self) -> bool:
-            info, done = self.locals["infos"][0], bool(self.locals["dones"][0])
-            trust = status()["trust"]
-            history["step"].append(self.num_timesteps)
-            history["feedback"].append(int(info.get(model.feedback_key, 0)))
-            history["trust"].append(np.nan if trust is None else trust)
-            if done:
-                now = status()
-                history["over_time"].append({  # what the pace and the learning were, episode by episode
-                    "step": self.num_timesteps, "steps_per_second_asked": source.pace, "hold": source.hold,
-                    "achieved_steps_per_second": env.achieved_pace, "updates_per_step": now["updates_per_step"],
-                })  # fmt: skip
-                history["episode_end_step"].append(self.num_timesteps)
-                history["episode_success"].append(float(info.get("is_success", np.nan)))
-                for key in ("ever_at_goal", "ball_off_table"):  # (Robot Push Multi: what the ball did)
-                    history[f"episode_{key}"].append(float(info.get(key, np.nan)))
-                history["episode_return"].append(float(info.get("episode", {}).get("r", np.nan)))
-                first = history["episode_end_step"][-2] if len(history["episode_end_step"]) > 1 else 0
-                length = max(1, self.num_timesteps - first)  # this episode's steps: the last entries
-                credited = history["feedback"][-length:]
-                trusts = [t for t in history["trust"][-length:] if np.isfinite(t)]
-                record = episode_record(len(history["episode_end_step"]) - 1, self.num_timesteps, info,
-                                        good=sum(v > 0 for v in credited), bad=sum(v < 0 for v in credited),
-                                        trust=float(np.mean(trusts)) if trusts else None)  # fmt: skip
-                history["episodes"].append(record)
-                source.add_episode(record)  # the page's live view
-            return not source.closed
+    checkpoint = LiveCheckpoint(args.checkpoint_every, run_dir, history, learner) if args.checkpoint_every else None
+    callbacks = [session_tracker(history, status, source, env, model.feedback_key), *([checkpoint] if checkpoint else [])]
 
     server = TeachingServer(source, host=args.host, port=args.port, allow_remote=args.listen_anywhere,
                             task=task_line(args.env), allowed_hosts=args.allowed_host,
@@ -352,7 +370,7 @@ def main(argv: list[str] | None = None) -> None:
     ending = StopSignals()
     try:
         with ending:
-            (learner or model).learn(n_timesteps, callback=Track())
+            (learner or model).learn(n_timesteps - done, callback=callbacks, reset_num_timesteps=point is None)
     except KeyboardInterrupt:
         interrupted = ending.received or "SIGINT"
     finally:
@@ -361,13 +379,21 @@ def main(argv: list[str] | None = None) -> None:
         env.close()  # records what the person did after the last step
         recorder.close()
         model.save(run_dir / "model")
+        if checkpoint is not None and checkpoint.model is not None and model.num_timesteps > done:
+            checkpoint.save_checkpoint()  # (the learner has stopped) a session that ended can go on as well
+        sittings = []  # each sitting's session file, the step it went on from and the presses in it
+        for path in sessions_of(run_dir):
+            recorded = load_session(path)
+            sittings.append({"session": path.name, "from_step": recorded.header.get("resumes_from", 0),
+                             "presses": len(recorded.presses)})  # fmt: skip
         summary = {
             "env_id": args.env,
             "algo": args.algo,
             "steps": int(model.num_timesteps),
             "interrupted": interrupted is not None,
             "ended_by": interrupted or "the run's -n steps",
-            "presses": recorder.presses,
+            "sittings": sittings,  # each sitting's session file and the step it went on from
+            "presses": sum(sitting["presses"] for sitting in sittings),
             "presses_about_no_transition": recorder.dropped_presses,
             "feedback_steps": int(sum(v != 0 for v in history["feedback"])),
             "episodes": len(history["episode_end_step"]),
@@ -389,15 +415,18 @@ def main(argv: list[str] | None = None) -> None:
             "seconds_held_for_updates": learner.held_for_updates if learner is not None else None,
             "learning_starts": starts,
             "over_time": history["over_time"],  # per episode: the pace asked and achieved, the updates per step
-            "files": ["model.zip", "session.jsonl", "summary.png"],
+            "files": [
+                "model.zip",
+                *(s["session"] for s in sittings),
+                "summary.png",
+                *(["checkpoints/"] if checkpoint else []),
+            ],
         }
         summary = finite_or_none(summary)
         (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
         if history["step"]:
-            session = load_session(run_dir / "session.jsonl")
-            summary_figure(
-                {**history, **history_from_session(session)}, run_dir / "summary.png", reference=no_teacher_reference(args.env)
-            )
+            summary_figure({**history, **sittings_history(run_dir)}, run_dir / "summary.png",
+                           reference=no_teacher_reference(args.env))  # fmt: skip
         print(f"Saved {run_dir}: {json.dumps(summary)}", flush=True)
 
 

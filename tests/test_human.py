@@ -646,3 +646,73 @@ def test_episode_records_are_json_and_the_no_teacher_reference_covers_every_task
     middle = reference_at(walker, (first + second) // 2)
     assert min(walker["mean"][:2]) <= middle <= max(walker["mean"][:2])
     assert reference_at(None, 10) is None and reference_at(walker, walker["steps"][-1] + 1) is None
+
+
+def test_a_session_is_either_new_or_resumed_and_a_resumed_one_keeps_its_settings(tmp_path):
+    from sb3_cair import teach
+    from sb3_cair.human.resume import resume_point
+
+    walker = ["--env", "BipedalWalker-v3"]
+    for argv, message in (([], "give --env ENV_ID for a new session, or --resume RUN_DIR"),
+                          ([*walker, "--resume", "x"], "give --env ENV_ID"),
+                          (["--resume", "x", "-params", "batch_size:8"], "-params and -conf do not apply"),
+                          ([*walker, "--checkpoint-every", "-1"], "--checkpoint-every takes 0")):  # fmt: skip
+        with pytest.raises(SystemExit) as refused:
+            teach.parse_args(argv)
+        assert message in str(refused.value)
+    with pytest.raises(ValueError, match="not a teaching session's folder"):
+        resume_point(tmp_path)
+    (tmp_path / "session.jsonl").write_text(json.dumps({"type": "session", "format": 2, "env_id": "Ticker"}) + "\n")
+    with pytest.raises(ValueError, match="has no checkpoint: the session ended before its first one"):
+        resume_point(tmp_path)
+
+
+@pytest.mark.expensive
+def test_a_session_killed_outright_goes_on_from_its_checkpoint_and_keeps_its_recording(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    args = [sys.executable, "-m", "sb3_cair.teach", "--env", "RobotPushMulti-v0", "-n", "600", "--steps-per-second", "40",
+            "--start-now", "--port", "0", "--seed", "1", "--out", str(tmp_path), "--checkpoint-every", "200", "-params",
+            "learning_starts:50", "batch_size:32", "policy_kwargs:dict(net_arch=[16, 16])"]  # fmt: skip
+    process = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 180
+    manifest = None
+    while time.monotonic() < deadline and process.poll() is None:
+        found = list(tmp_path.glob("*/checkpoints/live_latest.json"))
+        if found and json.loads(found[0].read_text())["num_timesteps"] >= 200:
+            manifest = found[0]
+            break
+        time.sleep(0.2)
+    process.send_signal(signal.SIGKILL)  # nothing is handled: as a crash, or a machine gone
+    process.wait(timeout=30)
+    assert manifest is not None, "no checkpoint within 180 s"
+    run_dir = manifest.parents[1]
+    assert not (run_dir / "summary.json").exists() and not (run_dir / "model.zip").exists()
+    checkpoint_step = json.loads(manifest.read_text())["num_timesteps"]
+    first_file = (run_dir / "session.jsonl").read_bytes()
+    first = load_session(run_dir / "session.jsonl")
+    assert max(first.steps) >= checkpoint_step
+
+    resume = [sys.executable, "-m", "sb3_cair.teach", "--resume", str(run_dir), "--start-now", "--port", "0",
+              "--steps-per-second", "40"]  # fmt: skip
+    result = subprocess.run(resume, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert f"Resuming {run_dir} from its checkpoint at step {checkpoint_step} (of 600)" in result.stdout
+    summary = _strict_json((run_dir / "summary.json").read_text())
+    assert summary["steps"] == 600 and summary["ended_by"] == "the run's -n steps", summary
+    assert [(s["session"], s["from_step"]) for s in summary["sittings"]] == [("session.jsonl", 0),
+                                                                             ("session-2.jsonl", checkpoint_step)]  # fmt: skip
+    assert (run_dir / "session.jsonl").read_bytes() == first_file  # the first sitting's recording, untouched
+    second = load_session(run_dir / "session-2.jsonl")
+    assert second.header["resumes_from"] == checkpoint_step and second.header["env_id"] == "RobotPushMulti-v0"
+    assert min(second.steps) == checkpoint_step + 1 and max(second.steps) == 600
+    ends = [e["end_step"] for e in summary["per_episode"]]
+    assert ends == sorted(set(ends)) and ends[-1] == 600 and any(end <= checkpoint_step for end in ends)
+    model = CAIR.load(run_dir / "model")
+    assert model.num_timesteps == 600 and model.learning_starts == 50 and model.batch_size == 32
+    assert json.loads(manifest.read_text())["num_timesteps"] == 600  # one more at the end: an ended session goes on too
+    assert (run_dir / "summary.png").stat().st_size > 1000
+    again = subprocess.run(resume, capture_output=True, text=True, timeout=300)
+    assert again.returncode != 0 and "has made 600 of its 600 steps: give -n with a larger total" in again.stderr

@@ -27,10 +27,11 @@ person taught is: the session file records every transition and its feedback, an
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
@@ -133,6 +134,7 @@ class ConcurrentLearner:
             raise ValueError(f"hold must be one of {HOLDS} or a function that says which, got {hold!r}.")
         self.hold = hold
         self.held_for_updates = 0.0  # seconds the acting thread waited for the learner (hold="updates")
+        self._settings: tuple[int, Any] | None = None  # the model's gradient_steps and train_freq outside learn
         self._updated = threading.Event()
         self.gave_way = 0  # times the learner waited for a late actor
         self.acting_policy: Any = None
@@ -165,6 +167,7 @@ class ConcurrentLearner:
         """``model.learn(total_timesteps, callback, **kwargs)`` with the updates in the learner thread."""
         model = self.model
         gradient_steps, train_freq = model.gradient_steps, model.train_freq
+        self._settings = (gradient_steps, train_freq)  # (as_saved puts them back for a checkpoint)
         model.gradient_steps = 0  # SB3's loop collects and makes no update itself
         # ... one step at a time, so that it stops at total_timesteps (a train_freq of 64 would collect to 3,520 of 3,500)
         model.train_freq = TrainFreq(1, TrainFrequencyUnit.STEP)  # type: ignore[assignment]
@@ -205,6 +208,25 @@ class ConcurrentLearner:
         if self.error is not None:
             raise RuntimeError(f"the learner thread failed: {self.error!r}") from self.error
         return model
+
+    @contextlib.contextmanager
+    def as_saved(self) -> Iterator[OffPolicyAlgorithm]:
+        """
+        Within this context the learner makes no update and the model has its own settings and methods again (as
+        :meth:`learn` found them), so that ``model.save`` and ``save_replay_buffer`` write what they write outside a
+        concurrent run: for a checkpoint taken from one of ``learn``'s callbacks (in the acting thread).
+        """
+        model = self.model
+        with self._train_lock:
+            patched: dict[str, Any] = {n: model.__dict__.pop(n) for n in ("predict", "_on_step") if n in model.__dict__}
+            during = model.gradient_steps, model.train_freq
+            if self._settings is not None:
+                model.gradient_steps, model.train_freq = self._settings
+            try:
+                yield model
+            finally:
+                model.gradient_steps, model.train_freq = during
+                model.__dict__.update(patched)
 
     def _predict(self, *args: Any, **kwargs: Any) -> Any:
         """The model's class's ``predict`` (epsilon-greedy for DQN, ...) on a view whose policy is the acting copy."""

@@ -88,3 +88,52 @@ def reference_at(reference: dict[str, Any] | None, step: int) -> float | None:
     if not steps[0] <= step <= steps[-1]:
         return None
     return float(np.interp(step, steps, means))
+
+
+def new_history() -> dict[str, list]:
+    """What a live session tracks (see :class:`SessionTracker`), empty."""
+    keys = ("step", "feedback", "trust", "episode_end_step", "episode_success", "episode_return", "over_time",
+            "episode_ever_at_goal", "episode_ball_off_table", "episodes")  # fmt: skip
+    return {key: [] for key in keys}
+
+
+def session_tracker(history: dict[str, list], status: Any, source: Any, env: Any, feedback_key: str) -> Any:
+    """
+    A callback that fills ``history`` (:func:`new_history`) step by step: the feedback and trust of every step; at
+    every episode's end its success, return and ball, the pace and updates then (``over_time``), and its
+    :func:`episode_record`, which it also gives ``source`` (the page's live view). ``status()`` gives the trust and
+    the updates per step; ``env`` is the :class:`~sb3_cair.human.HumanTeacher` (its achieved pace). Training stops
+    when the source closes.
+    """
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class SessionTracker(BaseCallback):
+        def _on_step(self) -> bool:
+            info, done = self.locals["infos"][0], bool(self.locals["dones"][0])
+            now = status()
+            steps = self.num_timesteps
+            history["step"].append(steps)
+            history["feedback"].append(int(info.get(feedback_key, 0)))
+            history["trust"].append(np.nan if now["trust"] is None else now["trust"])
+            if done:
+                history["over_time"].append({  # what the pace and the learning were, episode by episode
+                    "step": steps, "steps_per_second_asked": source.pace, "hold": source.hold,
+                    "achieved_steps_per_second": env.achieved_pace, "updates_per_step": now["updates_per_step"],
+                })  # fmt: skip
+                history["episode_end_step"].append(steps)
+                history["episode_success"].append(float(info.get("is_success", np.nan)))
+                for key in ("ever_at_goal", "ball_off_table"):  # (Robot Push Multi: what the ball did)
+                    history[f"episode_{key}"].append(float(info.get(key, np.nan)))
+                history["episode_return"].append(float(info.get("episode", {}).get("r", np.nan)))
+                first = history["episode_end_step"][-2] if len(history["episode_end_step"]) > 1 else 0
+                length = max(1, steps - first)  # this episode's steps: the last entries
+                credited = history["feedback"][-length:]
+                trusts = [t for t in history["trust"][-length:] if np.isfinite(t)]
+                record = episode_record(len(history["episode_end_step"]) - 1, steps, info,
+                                        good=sum(v > 0 for v in credited), bad=sum(v < 0 for v in credited),
+                                        trust=float(np.mean(trusts)) if trusts else None)  # fmt: skip
+                history["episodes"].append(record)
+                source.add_episode(record)
+            return not source.closed
+
+    return SessionTracker()
