@@ -619,6 +619,10 @@ def test_the_summary_figure_draws_the_tasks_own_measure_and_no_empty_panel(tmp_p
     summary_figure(walker, tmp_path / "walker.png")  # no trust recorded, no success: two panels, not four
     with Image.open(tmp_path / "robot.png") as robot_png, Image.open(tmp_path / "walker.png") as walker_png:
         assert robot_png.size[1] == 750 and walker_png.size[1] == 500
+    silent = {**walker, "presses": [], "holds": []}  # nobody pressed: no presses panel
+    summary_figure(silent, tmp_path / "silent.png", reference=no_teacher_reference("BipedalWalker-v3"))
+    with Image.open(tmp_path / "silent.png") as silent_png:
+        assert silent_png.size[1] == 250
 
 
 def test_episode_records_are_json_and_the_no_teacher_reference_covers_every_task_id():

@@ -22,6 +22,20 @@ def rolling_mean(values: list[float], window: int = 10) -> np.ndarray:
     return out
 
 
+def _presses_panel(axis: Any, presses: list, holds: list, starts: np.ndarray, ends: np.ndarray) -> None:
+    """The good and bad presses of each episode as bars, toggle holds as spans."""
+    width = np.maximum(ends - starts, 1.0) * 0.4
+    for offset, value, name, colour in ((0.0, 1, "good", "tab:green"), (1.0, -1, "bad", "tab:red")):
+        counts = [sum(1 for step, v, mode in presses if v == value and mode == "press" and a < step <= b)
+                  for a, b in zip(starts, ends, strict=True)]  # fmt: skip
+        total = sum(1 for _, v, mode in presses if v == value and mode == "press")
+        axis.bar(starts + offset * width, counts, width=width, align="edge", color=colour, label=f"{name} ({total})")
+    for start, end, value in holds:  # toggle holds: one span each
+        axis.axvspan(start, end, color="tab:green" if value > 0 else "tab:red", alpha=0.3, lw=0)
+    axis.set_ylabel("presses per episode")
+    axis.legend(loc="upper right", fontsize="small")
+
+
 def summary_figure(history: dict[str, list], path: Path, reference: dict[str, Any] | None = None) -> None:
     """
     The session at a glance, one panel each, a panel only where the session has its data: the person's presses per
@@ -40,21 +54,14 @@ def summary_figure(history: dict[str, list], path: Path, reference: dict[str, An
     ball = "episode_ever_at_goal" in history and np.isfinite(np.asarray(history["episode_ever_at_goal"], float)).any()
     success = np.asarray(history["episode_success"], dtype=float)
     trust = np.asarray(history["trust"], dtype=float)
-    panels = ["presses", "ball" if ball else "return", *(["trust"] if np.isfinite(trust).any() else [])]
+    presses = history["presses"]  # (step, value, mode) of every signal the person gave
+    taught = bool(presses or history["holds"])
+    panels = [*(["presses"] * taught), "ball" if ball else "return", *(["trust"] if np.isfinite(trust).any() else [])]
     fig, axes = plt.subplots(len(panels), 1, figsize=(8, 2.5 * len(panels)), sharex=True, squeeze=False)
     axes = axes[:, 0]
-    presses = history["presses"]  # (step, value, mode) of every signal the person gave
-    width = np.maximum(ends - starts, 1.0) * 0.4
-    for offset, value, name, colour in ((0.0, 1, "good", "tab:green"), (1.0, -1, "bad", "tab:red")):
-        counts = [sum(1 for step, v, mode in presses if v == value and mode == "press" and a < step <= b)
-                  for a, b in zip(starts, ends, strict=True)]  # fmt: skip
-        total = sum(1 for _, v, mode in presses if v == value and mode == "press")
-        axes[0].bar(starts + offset * width, counts, width=width, align="edge", color=colour, label=f"{name} ({total})")
-    for start, end, value in history["holds"]:  # toggle holds: one span each
-        axes[0].axvspan(start, end, color="tab:green" if value > 0 else "tab:red", alpha=0.3, lw=0)
-    axes[0].set_ylabel("presses per episode")
-    axes[0].legend(loc="upper right", fontsize="small")
-    measure = axes[1]
+    if taught:
+        _presses_panel(axes[0], presses, history["holds"], starts, ends)
+    measure = axes[panels.index("ball" if ball else "return")]
     if ball:
         for key, label, colour in (("episode_ever_at_goal", "ball reached a goal", "tab:green"),
                                    ("episode_ball_off_table", "ball off the table", "tab:red")):  # fmt: skip
@@ -72,14 +79,15 @@ def summary_figure(history: dict[str, list], path: Path, reference: dict[str, An
         measure.set_ylabel("return per episode")
     if reference is not None and len(ends) and reference["measure"] == ("success" if ball else "return"):
         steps = np.asarray(reference["steps"], dtype=float)
-        shown = steps <= max(ends.max(), steps[0])  # up to the session's steps (its first point at least)
+        shown = steps <= ends.max()  # within the session's steps (the axis is the session's)
+        label = reference["label"] if shown.any() else f"{reference['label']}: its first point is at {steps[0]:,.0f} steps"
         measure.plot(steps[shown], np.asarray(reference["mean"], dtype=float)[shown], "--", color="grey", marker="o",
-                     ms=3, label=reference["label"])  # fmt: skip
+                     ms=3, label=label)  # fmt: skip
     if len(ends):
         measure.legend(loc="upper left", fontsize="small")
     if "trust" in panels:
-        axes[2].plot(np.asarray(history["step"]), trust, color="tab:blue")
-        axes[2].set_ylabel("trust in Teach (0-1)")
+        axes[panels.index("trust")].plot(np.asarray(history["step"]), trust, color="tab:blue")
+        axes[panels.index("trust")].set_ylabel("trust in Teach (0-1)")
     paused_at = None
     for step, kind in history["controls"]:  # pauses as spans, stopping teaching as a line, on every panel
         if kind == "pause":
@@ -91,7 +99,8 @@ def summary_figure(history: dict[str, list], path: Path, reference: dict[str, An
         elif kind == "stop_teaching":
             for axis in axes:
                 axis.axvline(step, color="black", ls="--", lw=1)
-    axes[0].set_title("grey: paused, dashed: stop teaching, shaded green / red: toggle held", fontsize="small")
+    axes[0].set_title("grey: paused, dashed: stop teaching, shaded green / red: toggle held"
+                      + ("" if taught else " (no signal given)"), fontsize="small")  # fmt: skip
     axes[-1].set_xlabel("env steps")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
