@@ -230,7 +230,7 @@ def report(results: Path, out: Path, sac_name: str = "sac-small") -> str:
         grouped = group(runs, task)
         # the SAC row asked for, else the task's plain "sac" (BipedalWalker-v3's rows use the zoo's entry, 400x300)
         sac_name = asked if asked in grouped or "sac" not in grouped else "sac"
-        # the learnability ladder's rungs (SAC on other rewards: runner.profiles.LADDER_ROWS) have a section of their own
+        # the learnability ladder's rungs (SAC on other rewards: runner.rows.LADDER_ROWS) have a section of their own
         ladder = {n: rs for n, rs in grouped.items() if n.startswith(f"{sac_name}-")}
         rows = {n: rs for n, rs in grouped.items() if n not in ladder}
         if not rows:

@@ -3,7 +3,8 @@ The benchmark runner behind ``benchmarks/run.py`` (whose docstring is the user's
 only rooms above it in this list:
 
 - ``version``: which sb3-cair a process imports (its commit), for every record the benchmarks write;
-- ``profiles``: the rows, budgets and profiles (data only);
+- ``rows``: the rows (data only);
+- ``profiles``: the budgets and profiles (data only);
 - ``cell``: one cell: its zoo command, its folder and ``cell.json``, its resume point, its Monitor files' timeline;
 - ``backend``: what a backend does, and starting a cell's process;
 - ``local``: the local backend (processes on this machine);
