@@ -9,6 +9,9 @@ from dataclasses import dataclass
 
 from .rows import (  # noqa: F401  (re-exported: the profiles' users import rows from here)
     ABLATION_ROWS,
+    CAPACITY_NETS,
+    CAPACITY_ROWS,
+    CAPACITY_TRIALS,
     CONFIRM_ROWS,
     ENV_LEARNING_MECHANISMS,
     ENV_LEARNING_ROWS,
@@ -253,6 +256,16 @@ PROFILES: dict[str, dict] = {
         "budgets": {"rpmb": Budget(50_000, 2_500, 10, 10_000, final_episodes=100)},
         "params": [],
         "folder": "env_learning",
+    },
+    # Capacity at equal budget (issue 50 item 4; rows.CAPACITY_ROWS): 12 trials each for SAC and CAIR on reading B at
+    # the quick budget, seeds 0-1, a final evaluation of 100 episodes. Not run yet: 48 cells, the [512, 512, 512] and
+    # batch-2048 ones many times a 64x64 cell's cost; for Ray (--backend ray) or a bigger machine.
+    "capacity": {
+        "seeds": [0, 1],
+        "rows": [f"{r.task}/{r.name}" for r in CAPACITY_ROWS],
+        "budgets": {"rpmb": Budget(20_000, 2_000, 10, final_episodes=100)},
+        "params": [],
+        "folder": "capacity",
     },
     # The same on BipedalWalker-v3 at 50,000 steps (CAIR walks by 40,000 on every tuning seed): the shipped entry
     # ("el": rerun with the per-learner evaluations), each mechanism alone, and the zoo's SAC; into the same folder.

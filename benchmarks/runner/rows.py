@@ -243,6 +243,22 @@ OBSERVATION_ROWS = [
 ]  # fmt: skip
 OBSERVATION_ROWS = [Row(r.task, r.name, r.algo, r.env_id, r.conf, tuple(p for p in r.params if p)) for r in OBSERVATION_ROWS]
 
+# Capacity at equal budget (issue 50 item 4): the same 12 trials for SAC and CAIR on reading B, from rl-zoo3's FetchPush
+# entry (TQC+HER: batch 2048, [512, 512, 512], gamma 0.95) towards the shipped entries (batch 256, [256, 256], gamma
+# 0.99) and the env-learning ablation's 64x64: network x batch x gamma, 3 x 2 x 2. SAC is the shipped sac.yml entry,
+# CAIR the push entry with the env-learning ablation's leading mechanisms (LayerNorm in both critics, Env acting a
+# quarter of the episodes); only the three settings change (gamma: Env's; Teach keeps its own). A setting is adopted
+# only if it is better for both.
+CAPACITY_NETS = {"64": "[64, 64]", "256": "[256, 256]", "512x3": "[512, 512, 512]"}
+CAPACITY_TRIALS = [(net, batch, gamma) for net in CAPACITY_NETS for batch in (256, 2048) for gamma in (0.95, 0.99)]
+CAPACITY_ROWS = [
+    *[Row("rpmb", f"{base}-cap-{net}-b{batch}-g{gamma:g}", algo, "RobotPushMultiReach-v0", algo,
+          (f"policy_kwargs:dict(net_arch={CAPACITY_NETS[net]}{extra})", f"batch_size:{batch}", f"gamma:{gamma}",
+           *(("env_episode_share:0.25",) if algo == "cair" else ())))
+      for net, batch, gamma in CAPACITY_TRIALS
+      for base, algo, extra in (("sac", "sac", ""), ("cair-push-ln-jsrl", "cair", ", critic_layer_norm=True"))],
+]  # fmt: skip
+
 STOPS = ("cair-push-stops", "cair-push-stops-engagement", "cair-seeable-stops", "cair-seeable-stops-engagement")
 
 # The learner study's confirmation (seeds 3-5): the shipped CAIR rows and every baseline.
@@ -255,5 +271,5 @@ CONFIRM_ROWS = [
 KNOWN_ROWS = {
     f"{r.task}/{r.name}": r
     for r in [*ROWS, *PAPER_ROWS, *ABLATION_ROWS, *NOISE_ROWS, *TAMER_ROWS, *READING_B_ROWS, *READING_B_TAMER_ROWS,
-              *HANDOVER_ROWS, *ENV_LEARNING_ROWS, *LADDER_ROWS, *OBSERVATION_ROWS, GOALPUSH_A_ROW]
+              *HANDOVER_ROWS, *ENV_LEARNING_ROWS, *LADDER_ROWS, *OBSERVATION_ROWS, *CAPACITY_ROWS, GOALPUSH_A_ROW]
 }  # fmt: skip
