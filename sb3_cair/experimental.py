@@ -1,6 +1,7 @@
 """
 Options that lost in the benchmarks, kept to reproduce them: :class:`HandoverCAIR` is CAIR with the ways of handing
-control back to Env that the hand-over study tried (the documentation's "What was tried" has each one's result).
+control back to Env that the hand-over study tried, and IBRL's target for Env that the env-learning ablation tried
+(the documentation's "What was tried" has each one's result).
 None is in a shipped entry; none is CAIR's. In rl-zoo3 it is ``--algo cair_handover`` (the CAIR entries' files
 apply: ``-conf cair``).
 
@@ -17,6 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from sb3_cair.cair.cair import CAIR
+from sb3_cair.cair.env_learning import TeachProposalTarget
 from sb3_cair.cair.teach_update import train_teach_conservative, train_towards_taken
 
 __all__ = ["HandoverCAIR"]
@@ -38,6 +40,9 @@ class HandoverCAIR(CAIR):
         towards, those the teacher approved or all those the blend took
     :param teach_cql_coef: 0 (default, off) or the weight of CQL's term on Teach's critic
         (:func:`~sb3_cair.cair.teach_update.train_teach_conservative`)
+    :param teach_proposal_target: ``False`` (default, SAC's target) or ``True``: Env's TD target bootstraps from the
+        better, under Env's target critic, of Env's and Teach's actions at the next state (IBRL's target;
+        :class:`~sb3_cair.cair.env_learning.TeachProposalTarget`)
     :param args: CAIR's positional arguments
     :param kwargs: CAIR's keyword arguments
     """
@@ -57,11 +62,13 @@ class HandoverCAIR(CAIR):
         env_bc_coef: float = 0.0,
         teach_bc_actions: str = "approved",
         teach_cql_coef: float = 0.0,
+        teach_proposal_target: bool = False,
         **kwargs: Any,
     ):
         self._handover_given = dict(
             trust_filter=trust_filter, engagement_window=engagement_window, consistency_prior=consistency_prior,
             env_bc_coef=env_bc_coef, teach_bc_actions=teach_bc_actions, teach_cql_coef=teach_cql_coef,
+            teach_proposal_target=teach_proposal_target,
         )  # fmt: skip
         try:
             super().__init__(*args, **kwargs)
@@ -81,7 +88,16 @@ class HandoverCAIR(CAIR):
         super().dump_logs()
 
     def _train_env(self, gradient_steps: int, batch_size: int) -> None:
-        super()._train_env(gradient_steps, batch_size)
+        if self.teach_proposal_target:  # SAC's update with IBRL's target in place of Env's target critic
+            critic_target = self.critic_target
+            self.critic_target = proposal = TeachProposalTarget(critic_target, self.teach_actor)  # type: ignore[assignment]
+            try:
+                super()._train_env(gradient_steps, batch_size)
+            finally:
+                self.critic_target = critic_target
+            self.logger.record("train/teach_proposal_share", proposal.last_teach_share)
+        else:
+            super()._train_env(gradient_steps, batch_size)
         if self.env_bc_coef > 0.0:
             self._train_env_towards_taken(gradient_steps, batch_size)
         if self._consistency is not None:  # the teacher's consistency with Env's critic after its update

@@ -11,6 +11,7 @@ from sb3_cair import CAIR
 from sb3_cair.cair.env_learning import EnvEpisodes, TeachProposalTarget
 from sb3_cair.common.critics import LayerNormContinuousCritic
 from sb3_cair.common.evaluation import InfoEvalCallback
+from sb3_cair.experimental import HandoverCAIR
 from tests.conftest import SMALL, taught_pendulum
 
 SMALL_LN = dict(net_arch=[64, 64], critic_layer_norm=True)
@@ -24,7 +25,7 @@ def small_cair(**kwargs):
 
 def test_defaults_are_the_papers():
     model = small_cair()
-    assert model.teach_proposal_target is False and model.env_episode_share == 0.0 and model._env_episodes is None
+    assert model.env_episode_share == 0.0 and model._env_episodes is None
     assert not model.policy.critic_layer_norm
     assert not any(isinstance(m, nn.LayerNorm) for m in model.policy.modules())
 
@@ -32,8 +33,6 @@ def test_defaults_are_the_papers():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(teach_proposal_target="yes"), "teach_proposal_target"),
-        (dict(teach_proposal_target=1), "teach_proposal_target"),
         (dict(env_episode_share=1.5), "env_episode_share"),
         (dict(env_episode_share=-0.1), "env_episode_share"),
         (dict(env_episode_share="half"), "env_episode_share"),
@@ -85,14 +84,23 @@ def test_teach_proposal_target_is_the_better_of_both_actions_and_keeps_the_targe
     assert target.last_teach_share == pytest.approx(float((q_teach > q_env).float().mean()))
 
 
-def test_teach_proposal_target_changes_only_envs_learning_and_is_logged(tmp_path):
-    default, on = small_cair().learn(300), small_cair(teach_proposal_target=True).learn(300)
+def test_teach_proposal_target_is_handover_cairs_changes_only_envs_learning_and_is_logged(tmp_path):
+    for bad in ("yes", 1):
+        with pytest.raises(ValueError, match="teach_proposal_target"):
+            HandoverCAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, teach_proposal_target=bad)
+    with pytest.raises(TypeError, match="teach_proposal_target"):  # it lost: not CAIR's
+        small_cair(teach_proposal_target=True)
+    default = small_cair().learn(300)
+    on = HandoverCAIR("MlpPolicy", taught_pendulum(), learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=0,
+                      teach_proposal_target=True).learn(300)  # fmt: skip
     assert "train/teach_proposal_share" in on.logger.name_to_value
     assert 0.0 <= on.logger.name_to_value["train/teach_proposal_share"] <= 1.0
     assert not th.equal(on.critic.qf0[0].weight, default.critic.qf0[0].weight)
     assert type(on.critic_target).__name__ == "ContinuousCritic"  # the wrapper is gone after the update
     on.save(tmp_path / "m")
-    assert CAIR.load(tmp_path / "m").teach_proposal_target is True
+    assert HandoverCAIR.load(tmp_path / "m").teach_proposal_target is True
+    with pytest.warns(UserWarning, match="teach_proposal_target"):  # CAIR loads it without the option, and says so
+        CAIR.load(tmp_path / "m")
 
 
 def test_env_episodes_draw_the_share_from_their_own_generator():

@@ -191,12 +191,14 @@ ENV_LEARNING_MECHANISMS = {
 ENV_LEARNING_ROWS = [
     Row("rpmb", "cair-push-small", "cair", "RobotPushMultiReach-v0", "cair", (f"policy_kwargs:{SMALL}",)),
     Row("rpmb", "sac-small", "sac", "RobotPushMultiReach-v0", "sac", (f"policy_kwargs:{SMALL}",)),
-    *[Row("rpmb", f"cair-push-small-{name}", "cair", "RobotPushMultiReach-v0", "cair", params)
+    # (IBRL's target lost: it is HandoverCAIR's, --algo cair_handover; the cells of seed 0 ran it as --algo cair)
+    *[Row("rpmb", f"cair-push-small-{name}", "cair_handover" if name in ("ibrl", "all") else "cair",
+          "RobotPushMultiReach-v0", "cair", params)
       for name, params in ENV_LEARNING_MECHANISMS.items()],
     # BipedalWalker-v3 with the shipped entry's networks (400x300: the walk is the signal there, and Env's critic left
     # its range by 35,000 steps on seed 6 at that size); the base row is rerun so that its evaluations read Env and
     # Teach alone. LayerNorm through the entry's policy_kwargs, kept otherwise.
-    *[Row("bw", f"cair-seeable-{name}", "cair", "BipedalWalker-v3", "cair", params)
+    *[Row("bw", f"cair-seeable-{name}", "cair_handover" if name == "ibrl" else "cair", "BipedalWalker-v3", "cair", params)
       for name, params in {
           "el": (),
           "ln": ("policy_kwargs:dict(net_arch=[400, 300], critic_layer_norm=True)",),

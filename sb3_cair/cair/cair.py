@@ -28,7 +28,7 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
 from stable_baselines3.sac import SAC
 
-from sb3_cair.cair.env_learning import EnvEpisodes, TeachProposalTarget, check_env_learning_options
+from sb3_cair.cair.env_learning import EnvEpisodes, check_env_learning_options
 from sb3_cair.cair.policies import (
     BLEND_SETTINGS,
     OLD_TRUST_MEASURE,
@@ -57,10 +57,12 @@ from sb3_cair.common.feedback import FEEDBACK_KEY
 
 SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
 
-#: The hand-over options that lost in the benchmarks, off in CAIR: :class:`sb3_cair.experimental.HandoverCAIR` takes
-#: them (the code they switch on is kept with Teach's update and the policy's blend).
+#: The options that lost in the benchmarks, off in CAIR: :class:`sb3_cair.experimental.HandoverCAIR` takes them (the
+#: code they switch on is kept with Teach's update, the policy's blend and Env's learning): the hand-over study's six
+#: and IBRL's target for Env (the env-learning ablation: Env's critic left its range with it).
 HANDOVER_OPTIONS: dict[str, Any] = dict(trust_filter=None, engagement_window=None, consistency_prior=None,
-                                        env_bc_coef=0.0, teach_bc_actions="approved", teach_cql_coef=0.0)  # fmt: skip
+                                        env_bc_coef=0.0, teach_bc_actions="approved", teach_cql_coef=0.0,
+                                        teach_proposal_target=False)  # fmt: skip
 
 
 class CAIR(FeedbackCollector, SAC):
@@ -113,15 +115,12 @@ class CAIR(FeedbackCollector, SAC):
         ``"reference"`` (the authors' code, which divides by sigma instead of sigma^2) or ``"squashed"`` (the gap
         between the squashed means); see ``cair_blend``
     :param trust: the old name of ``trust_measure`` (a ``FutureWarning``; it goes in the next release)
-    :param teach_proposal_target: ``False`` (SAC's target, the paper's, default) or ``True``: Env's TD target
-        bootstraps from the better, under Env's target critic, of Env's and Teach's actions at the next state (IBRL's
-        target; not in the paper), so that Env's critic learns the value of following Teach where Teach is better;
-        see :class:`~sb3_cair.cair.env_learning.TeachProposalTarget`
     :param env_episode_share: the share of training episodes that Env's actor acts alone (not in the paper; 0, the
         default, is the paper's: the blend acts always), drawn at each episode's start, so that Env's critic sees
         what its own actions lead to; the teacher's feedback on those steps still trains Teach. See
         :class:`~sb3_cair.cair.env_learning.EnvEpisodes`. (LayerNorm in both critics, the third remedy for Env
-        learning from the blend's data, is ``policy_kwargs=dict(critic_layer_norm=True)``.)
+        learning from the blend's data, is ``policy_kwargs=dict(critic_layer_norm=True)``; IBRL's target, which lost,
+        is :class:`~sb3_cair.experimental.HandoverCAIR`'s ``teach_proposal_target``.)
     :param teach_learning_rate: Teach learner's learning rate (float or schedule)
     :param teach_buffer_size: size of the Teach learner's replay buffer (feedback transitions only)
     :param teach_gamma: the Teach learner's discount factor
@@ -208,7 +207,6 @@ class CAIR(FeedbackCollector, SAC):
         use_sde_at_warmup: bool = False,
         kappa: float = 0.9,
         trust_measure: str = "kl",
-        teach_proposal_target: bool = False,
         env_episode_share: float = 0.0,
         teach_learning_rate: float | Schedule = 1e-3,
         teach_buffer_size: int = 100_000,
@@ -233,6 +231,7 @@ class CAIR(FeedbackCollector, SAC):
             raise ValueError(f"CAIR needs a continuous (Box) action space, got {action_space}.")
         handover = {**HANDOVER_OPTIONS, **getattr(self, "_handover_given", {})}  # (HandoverCAIR's, before this)
         policy_kwargs = blend_policy_kwargs("CAIR", policy_kwargs, kappa, trust_measure, trust, handover.pop("trust_filter"))
+        teach_proposal_target = handover.pop("teach_proposal_target")
         teach_options = check_options(
             teach_learning_rate=teach_learning_rate, teach_buffer_size=teach_buffer_size, teach_gamma=teach_gamma,
             teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef,
@@ -390,18 +389,8 @@ class CAIR(FeedbackCollector, SAC):
             self._train_teach(teach_steps, batch_size)
 
     def _train_env(self, gradient_steps: int, batch_size: int) -> None:
-        """Env learner: SAC's update on the Env buffer (environment reward); with teach_proposal_target, on IBRL's
-        target."""
-        if self.teach_proposal_target:
-            critic_target = self.critic_target
-            self.critic_target = proposal = TeachProposalTarget(critic_target, self.teach_actor)  # type: ignore[assignment]
-            try:
-                super().train(gradient_steps, batch_size)
-            finally:
-                self.critic_target = critic_target
-            self.logger.record("train/teach_proposal_share", proposal.last_teach_share)
-        else:
-            super().train(gradient_steps, batch_size)
+        """Env learner: SAC's update on the Env buffer (environment reward)."""
+        super().train(gradient_steps, batch_size)
 
     def _train_teach(self, gradient_steps: int, batch_size: int) -> None:
         """Teach learner: SAC's update on the feedback buffer (reward = feedback), then ``teach_bc_coef``'s term."""

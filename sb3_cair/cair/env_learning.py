@@ -2,10 +2,11 @@
 How CAIR's Env learner learns from data the blend chose (beyond the paper). Env is a SAC learner on the environment's
 reward, but the transitions it learns from were acted by the blend, mostly by Teach's mean: a passive learner in
 the sense of tandem RL (Ostrovski, Castro and Dabney, NeurIPS 2021), whose critic over-rates the actions its own actor
-prefers and never takes. Two pieces here, each an option of :class:`~sb3_cair.cair.CAIR` (the third, LayerNorm in
-the critics, is the policy's ``critic_layer_norm``; see :mod:`sb3_cair.common.critics`):
+prefers and never takes. Two pieces here, one an option of :class:`~sb3_cair.cair.CAIR`, one of the experimental
+class (the third, LayerNorm in the critics, is the policy's ``critic_layer_norm``; see :mod:`sb3_cair.common.critics`):
 
-- :class:`TeachProposalTarget` (``teach_proposal_target=True``): Env's TD target bootstraps from the better, under
+- :class:`TeachProposalTarget` (:class:`~sb3_cair.experimental.HandoverCAIR`'s ``teach_proposal_target=True``: it
+  lost on reading B, Env's critic leaving its range): Env's TD target bootstraps from the better, under
   Env's target critic, of Env's and Teach's actions at the next state, as IBRL (Hu, Mirchandani and Sadigh, RSS 2024)
   does with its imitation policy: ``r + gamma (1 - d) (max(minQ'(s', a_env'), minQ'(s', a_teach')) - alpha log
   pi_env(a_env' | s'))``. Env's critic then learns the value of following Teach where Teach is better, so Env's
