@@ -716,6 +716,7 @@ def test_a_session_killed_outright_goes_on_from_its_checkpoint_and_keeps_its_rec
     assert ends == sorted(set(ends)) and ends[-1] == 600 and any(end <= checkpoint_step for end in ends)
     model = CAIR.load(run_dir / "model")
     assert model.num_timesteps == 600 and model.learning_starts == 50 and model.batch_size == 32
+    assert model.gradient_steps == 1  # the checkpoint held the entry's, not the learner thread's 0 (as_saved)
     assert json.loads(manifest.read_text())["num_timesteps"] == 600  # one more at the end: an ended session goes on too
     assert (run_dir / "summary.png").stat().st_size > 1000
     again = subprocess.run(resume, capture_output=True, text=True, timeout=300)
