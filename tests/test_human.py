@@ -718,6 +718,9 @@ def test_a_session_killed_outright_goes_on_from_its_checkpoint_and_keeps_its_rec
     assert model.num_timesteps == 600 and model.learning_starts == 50 and model.batch_size == 32
     assert model.gradient_steps == 1  # the checkpoint held the entry's, not the learner thread's 0 (as_saved)
     assert json.loads(manifest.read_text())["num_timesteps"] == 600  # one more at the end: an ended session goes on too
+    kept = sorted(p.name for p in manifest.parent.iterdir())  # the latest only, its buffers' filled rows only
+    assert kept == ["history.json", "live_600_steps.zip", "live_latest.json", "live_replay_buffer_600_steps.pkl"], kept
+    assert (manifest.parent / "live_replay_buffer_600_steps.pkl").stat().st_size < 5_000_000
     assert (run_dir / "summary.png").stat().st_size > 1000
     again = subprocess.run(resume, capture_output=True, text=True, timeout=300)
     assert again.returncode != 0 and "has made 600 of its 600 steps: give -n with a larger total" in again.stderr

@@ -72,6 +72,16 @@ def test_replay_buffers_round_trip(tmp_path):
     np.testing.assert_array_equal(fresh.teach_buffer.rewards, model.teach_buffer.rewards)
     np.testing.assert_array_equal(fresh.replay_buffer.observations, model.replay_buffer.observations)
     assert len(fresh._recent[0]) == len(model._recent[0]) == 101  # delayed feedback can still be credited
+    # only the filled rows are written (1,000,000 rows of a 3-D observation, both ways, would be 24 MB and more),
+    # and both ends have their buffers' full capacity, the empty rows zeros
+    assert (tmp_path / "buffers.pkl").stat().st_size < 200_000
+    for buffers in (model, fresh):
+        assert buffers.replay_buffer.observations.shape[0] == buffers.replay_buffer.buffer_size == 1_000_000
+        assert buffers.teach_buffer.actions.shape[0] == buffers.teach_buffer.buffer_size
+    assert not fresh.replay_buffer.next_observations[120:].any()
+    fresh.learning_starts = 0
+    fresh.learn(30)  # and both go on filling them
+    assert fresh.replay_buffer.size() == 150
 
 
 def test_plain_sb3_buffer_loads_as_env_buffer_with_a_warning(tmp_path):

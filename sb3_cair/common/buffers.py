@@ -11,11 +11,14 @@ reward, not the teacher's. Observations are still normalized as for the Env lear
 
 from __future__ import annotations
 
+import contextlib
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from stable_baselines3 import HerReplayBuffer
 from stable_baselines3.common.buffers import DictReplayBuffer, ReplayBuffer
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -34,6 +37,62 @@ class DictFeedbackReplayBuffer(DictReplayBuffer):
     @staticmethod
     def _normalize_reward(reward: np.ndarray, env: VecNormalize | None = None) -> np.ndarray:
         return reward
+
+
+#: The arrays of SB3's replay buffers, one row per step (a DictReplayBuffer's observations are dicts of them).
+BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def _compactable(buffer: Any) -> bool:
+    """Whether a buffer's rows beyond its position are unused: a plain or Dict replay buffer, not full, that keeps
+    its next observations apart (with ``optimize_memory_usage`` the last one sits in the next row; HER indexes whole
+    episodes)."""
+    return (isinstance(buffer, ReplayBuffer) and not isinstance(buffer, HerReplayBuffer) and not buffer.full
+            and not getattr(buffer, "optimize_memory_usage", False))  # fmt: skip
+
+
+@contextlib.contextmanager
+def filled_rows_only(*buffers: Any) -> Iterator[None]:
+    """
+    Within this context each buffer that is not full holds only its filled rows, so that pickling it writes those:
+    a buffer of 1,000,000 steps that holds 600 writes 600 rows, not 1,000,000 (673 MB for CAIR's pair on Robot Push
+    Multi). :func:`full_capacity` gives a loaded one its capacity back. Full buffers, HER buffers and buffers with
+    ``optimize_memory_usage`` are left as they are.
+    """
+    kept: list[tuple[Any, dict[str, Any]]] = []
+    try:
+        for buffer in buffers:
+            if not _compactable(buffer):
+                continue
+            arrays = {name: getattr(buffer, name) for name in BUFFER_ARRAYS if getattr(buffer, name, None) is not None}
+            kept.append((buffer, arrays))
+            for name, array in arrays.items():
+                rows = buffer.pos
+                setattr(buffer, name, {k: v[:rows] for k, v in array.items()} if isinstance(array, dict) else array[:rows])
+        yield
+    finally:
+        for buffer, arrays in kept:
+            for name, array in arrays.items():
+                setattr(buffer, name, array)
+
+
+def full_capacity(buffer: Any) -> None:
+    """A buffer saved with its filled rows only (:func:`filled_rows_only`), grown back to its ``buffer_size`` rows:
+    those beyond its position zeros, as in a new buffer. Buffers already at full size are left as they are."""
+    if not isinstance(buffer, ReplayBuffer) or isinstance(buffer, HerReplayBuffer):
+        return
+
+    def grown(array: np.ndarray) -> np.ndarray:
+        if array.shape[0] == buffer.buffer_size:
+            return array
+        out = np.zeros((buffer.buffer_size, *array.shape[1:]), dtype=array.dtype)
+        out[: array.shape[0]] = array
+        return out
+
+    for name in BUFFER_ARRAYS:
+        array = getattr(buffer, name, None)
+        if array is not None:
+            setattr(buffer, name, {k: grown(v) for k, v in array.items()} if isinstance(array, dict) else grown(array))
 
 
 @dataclass

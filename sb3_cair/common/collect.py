@@ -32,7 +32,7 @@ from stable_baselines3.common.save_util import load_from_pkl, save_to_pkl
 from stable_baselines3.common.type_aliases import GymEnv
 from stable_baselines3.her.her_replay_buffer import HerReplayBuffer
 
-from sb3_cair.common.buffers import FeedbackLearnerBuffers
+from sb3_cair.common.buffers import FeedbackLearnerBuffers, filled_rows_only, full_capacity
 from sb3_cair.common.feedback import (
     missing_feedback_error,
     steps_ago_key,
@@ -339,7 +339,8 @@ class FeedbackCollector(abc.ABC):
         recent = [list(r) for r in self._recent]
         buffers = FeedbackLearnerBuffers(self.replay_buffer, getattr(self, self.feedback_buffer_name), recent,
                                         algo=self._algo_name, feedback_buffer_name=self.feedback_buffer_name)  # fmt: skip
-        save_to_pkl(path, buffers, self.verbose)
+        with filled_rows_only(self.replay_buffer, getattr(self, self.feedback_buffer_name)):  # (not the empty rows)
+            save_to_pkl(path, buffers, self.verbose)
 
     def load_replay_buffer(self, path: str | pathlib.Path | io.BufferedIOBase, truncate_last_traj: bool = True) -> None:
         """
@@ -381,6 +382,8 @@ class FeedbackCollector(abc.ABC):
                 f"give a file written by {name}.save_replay_buffer (or by SB3's save_replay_buffer)."
             )
         self._check_loaded_feedback_buffer(feedback_buffer, path)
+        for buffer in (env_buffer, feedback_buffer):
+            full_capacity(buffer)  # (saved with its filled rows only)
         if isinstance(env_buffer, HerReplayBuffer):
             assert self.env is not None, "You must pass an environment at load time when using `HerReplayBuffer`"
             env_buffer.set_env(self.env)

@@ -41,6 +41,9 @@ class LiveCheckpoint(AtomicCheckpointCallback):
     def __init__(self, save_freq: int, run_dir: str | os.PathLike, history: dict[str, list], learner: Any = None):
         super().__init__(save_freq, Path(run_dir) / CHECKPOINTS, PREFIX, keep_last=1)
         self.history, self.learner = history, learner
+        earlier = latest_checkpoint(self.save_path, PREFIX)  # (a resumed session's: deleted once a newer is whole)
+        if earlier is not None:
+            self._saved.append([earlier[part] for part in ("model", "replay_buffer") if earlier[part] is not None])
 
     def save_checkpoint(self) -> Path:
         folder = Path(self.save_path)
