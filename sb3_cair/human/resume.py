@@ -8,8 +8,9 @@ anyway (``kill -9``, a crash, a machine gone) or ended goes on from its latest c
 
 The resumed sitting records into a session file of its own beside the first (``session-2.jsonl``, ``-3``...: its
 header's ``resumes_from`` is the checkpoint's step, its steps are numbered on from there), so nothing recorded is
-rewritten; what the first sitting did after its last
-checkpoint is in its file but not in the model, and the summary names each sitting's file and step.
+rewritten; what the first sitting did after its last checkpoint is in its file but not in the model, and the summary
+names each sitting's file and step. Replay buffers are written with their filled rows only
+(:func:`~sb3_cair.common.buffers.filled_rows_only`), so a checkpoint is megabytes, not the buffers' full capacity.
 """
 
 from __future__ import annotations
