@@ -357,10 +357,11 @@ def main(argv: list[str] | None = None) -> None:
     checkpoint = LiveCheckpoint(args.checkpoint_every, run_dir, history, learner) if args.checkpoint_every else None
     callbacks = [session_tracker(history, status, source, env, model.feedback_key), *([checkpoint] if checkpoint else [])]
 
+    reference = no_teacher_reference(args.env)  # (the page's live view, summary.json and summary.png)
     server = TeachingServer(source, host=args.host, port=args.port, allow_remote=args.listen_anywhere,
                             task=task_line(args.env), allowed_hosts=args.allowed_host,
                             single_teacher=args.single_teacher, saved_to=str(run_dir),
-                            reference=no_teacher_reference(args.env))  # fmt: skip
+                            reference=reference)  # fmt: skip
     url = server.start()
     print(f"Teach at {url}  (keys: k / up = good, j / down = bad, t = toggle mode, c = clear, space = pause)", flush=True)
     if not args.start_now:
@@ -398,7 +399,7 @@ def main(argv: list[str] | None = None) -> None:
             "feedback_steps": int(sum(v != 0 for v in history["feedback"])),
             "episodes": len(history["episode_end_step"]),
             "per_episode": history["episodes"],  # each episode's end step, return, success, credited signals, trust
-            "no_teacher_reference": (no_teacher_reference(args.env) or {}).get("source"),
+            "no_teacher_reference": (reference or {}).get("source"),
             "success_rate_last_10": float(np.nanmean(history["episode_success"][-10:]))
             if history["episode_success"]
             else None,
@@ -426,7 +427,7 @@ def main(argv: list[str] | None = None) -> None:
         (run_dir / "summary.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
         if history["step"]:
             summary_figure({**history, **sittings_history(run_dir)}, run_dir / "summary.png",
-                           reference=no_teacher_reference(args.env))  # fmt: skip
+                           reference=reference)  # fmt: skip
         print(f"Saved {run_dir}: {json.dumps(summary)}", flush=True)
 
 
