@@ -229,10 +229,10 @@ class StopSignals:
     """
     Within this context, SIGTERM and SIGHUP (a closed terminal, a logout, a cluster's pre-emption) end the session as
     Ctrl-C does: a ``KeyboardInterrupt`` in the main thread, so that the model, the session and the summary are saved.
-    ``received`` names the signal that ended it. The handlers before are put back on exit.
+    ``received`` names the signal that ended it (Ctrl-C's is SIGINT). The handlers before are put back on exit.
     """
 
-    SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+    SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 
     def __init__(self) -> None:
         self.received: str | None = None
@@ -243,6 +243,16 @@ class StopSignals:
             self.received = signal.Signals(signum).name
             raise KeyboardInterrupt(self.received)
 
+    def ended(self, error: BaseException) -> str | None:
+        """
+        The signal that ended the session by ``error``, or None where ``error`` is the program's own. A
+        ``KeyboardInterrupt`` raised while C code runs can come out as that code's error: pygame drawing a
+        BipedalWalker-v3 frame reports it as ``TypeError: invalid end_pos argument``.
+        """
+        if isinstance(error, KeyboardInterrupt):
+            return self.received or "SIGINT"
+        return self.received
+
     def __enter__(self) -> StopSignals:
         for signum in self.SIGNALS:
             self._before[signum] = signal.signal(signum, self._handle)
@@ -251,6 +261,12 @@ class StopSignals:
     def __exit__(self, *exc: Any) -> None:
         for signum, handler in self._before.items():
             signal.signal(signum, handler)
+
+
+def success_rate(successes: list[float]) -> float | None:
+    """The mean of the episodes' successes, None where no episode has one (BipedalWalker-v3 reports none)."""
+    known = [s for s in successes if np.isfinite(s)]
+    return float(np.mean(known)) if known else None
 
 
 def finite_or_none(value: Any) -> Any:
@@ -372,8 +388,10 @@ def main(argv: list[str] | None = None) -> None:
     try:
         with ending:
             (learner or model).learn(n_timesteps - done, callback=callbacks, reset_num_timesteps=point is None)
-    except KeyboardInterrupt:
-        interrupted = ending.received or "SIGINT"
+    except (KeyboardInterrupt, Exception) as error:
+        interrupted = ending.ended(error)
+        if interrupted is None:
+            raise
     finally:
         source.close()
         server.stop()
@@ -400,9 +418,7 @@ def main(argv: list[str] | None = None) -> None:
             "episodes": len(history["episode_end_step"]),
             "per_episode": history["episodes"],  # each episode's end step, return, success, credited signals, trust
             "no_teacher_reference": (reference or {}).get("source"),
-            "success_rate_last_10": float(np.nanmean(history["episode_success"][-10:]))
-            if history["episode_success"]
-            else None,
+            "success_rate_last_10": success_rate(history["episode_success"][-10:]),
             "steps_per_second_asked": source.pace,
             "achieved_steps_per_second": env.session_pace,  # the whole session's, pauses left out
             "frame_gaps_over_0.25s": len(env.frame_gaps),

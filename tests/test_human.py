@@ -595,6 +595,30 @@ def test_a_session_killed_by_sigterm_or_sighup_saves_model_session_and_summary(t
     assert (run_dir / "summary.png").stat().st_size > 1000
 
 
+def test_a_stop_signal_that_c_code_reports_as_its_own_error_still_ends_the_session_by_that_signal():
+    import signal
+
+    import pygame
+
+    from sb3_cair.teach import StopSignals
+
+    class Point:  # a signal arriving while pygame reads a point: its handler raises inside pygame's C code
+        def __len__(self) -> int:
+            return 2
+
+        def __getitem__(self, i: int) -> float:
+            signal.raise_signal(signal.SIGTERM)
+            return 0.0
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(Exception) as caught, StopSignals() as ending:
+        pygame.draw.aaline(pygame.Surface((4, 4)), (255, 255, 255), (0, 0), Point())
+    assert signal.getsignal(signal.SIGTERM) is before  # the handlers before are back
+    assert ending.ended(caught.value) == "SIGTERM", caught.value
+    assert StopSignals().ended(TypeError("a bug of the program's own")) is None  # no signal: the error is raised
+    assert StopSignals().ended(KeyboardInterrupt()) == "SIGINT"
+
+
 def test_the_summary_figure_draws_the_tasks_own_measure_and_no_empty_panel(tmp_path):
     from PIL import Image
 
