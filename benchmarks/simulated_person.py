@@ -1,6 +1,7 @@
 """
 A person's minutes, simulated end to end: how long a person would teach until CAIR walks (BipedalWalker-v3, a
-deterministic evaluation above 100) or reaches 50% success (Robot Push Multi, reading B), at a given pace.
+return above 100) or reaches 50% success (Robot Push Multi, reading B), at a given pace. Both as the mean of three
+consecutive deterministic evaluations, a level one lucky evaluation cannot make (``runs.level``).
 
     python benchmarks/simulated_person.py --env BipedalWalker-v3 --paces 25 10 --seeds 0 1 2 --max-minutes 30
 
@@ -12,8 +13,8 @@ judgements wrong, decides at most 3 times a second, and holds a value in toggle 
 Time is simulated (``PersonClock``): the steps keep the pace exactly and the updates take none of it, i.e. a
 machine that keeps the pace with the entry's updates per step (RESULTS.md section 13 measures how far this one
 does). Every ``--eval-every`` steps (5,000, the long profile's schedule) the deterministic policy is evaluated on
-``--eval-episodes`` episodes; a run stops at the first evaluation that passes, or after ``--max-minutes`` of the
-person's time.
+``--eval-episodes`` episodes; a run stops at the first evaluation that ends three in a row whose mean passes the bar,
+or after ``--max-minutes`` of the person's time.
 
 Beside it, from the long profile's cells (the quick one's where the long one has none; no person): SAC alone and
 CAIR with the paper's teacher on every step (no delay, no error; on Robot Push Multi also with the goal-push rule
@@ -37,6 +38,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 from _common import code_version, write_result
 from diagnose import rollouts
+from runs import level
 
 HERE = Path(__file__).resolve().parent
 #: the rule the person judges with and the bar, by task
@@ -66,10 +68,15 @@ def sac_entry(env_id: str) -> str | None:
     return resolve_conf_file("sac", env_id, None) or str(Path(rl_zoo3.__file__).parent / "hyperparams" / "sac.yml")
 
 
+#: consecutive evaluations whose mean must pass the bar
+WINDOW = 3
+
+
 def first_at_bar(env_id: str, evaluations: list[dict[str, Any]]) -> dict[str, Any] | None:
-    """The first evaluation that passes the task's bar, or ``None``."""
+    """The last evaluation of the first :data:`WINDOW` in a row whose mean passes the task's bar, or ``None``."""
     metric, bar = TASKS[env_id]["bar"]
-    return next((e for e in evaluations if e[metric] >= bar), None)
+    passed = np.nonzero(level(np.array([e[metric] for e in evaluations], dtype=float), WINDOW) >= bar - 1e-9)[0]
+    return evaluations[int(passed[0]) + WINDOW - 1] if len(passed) else None
 
 
 def run(
@@ -122,7 +129,7 @@ def run(
                 evaluations.append({"steps": self.num_timesteps, "minutes": minutes(self.num_timesteps), **result,
                                     "cpu_minutes": (time.time() - started) / 60})  # fmt: skip
                 print(algo, env_id, pace, seed, evaluations[-1], flush=True)
-                if result[metric] >= bar:
+                if first_at_bar(env_id, evaluations) is not None:
                     return False
             return minutes(self.num_timesteps) < max_minutes
 
@@ -133,7 +140,7 @@ def run(
         "env_id": env_id,
         "pace": pace,
         "seed": seed,
-        "bar": f"deterministic evaluation {metric} >= {bar:g}",
+        "bar": f"mean of {WINDOW} consecutive deterministic evaluations' {metric} >= {bar:g}",
         "minutes_to_bar": passed["minutes"] if passed else None,
         "steps_to_bar": passed["steps"] if passed else None,
         "max_minutes": max_minutes,
@@ -183,7 +190,8 @@ def long_profile_reference(env_id: str, paces: list[float]) -> dict[str, Any]:
             with np.load(path) as data:
                 values = data["results"].mean(axis=1) if metric == "return" else data["successes"].mean(axis=1)
                 steps = data["timesteps"]
-            first = next((int(s) for s, v in zip(steps, values, strict=True) if v >= bar), None)
+            passed = np.nonzero(level(values, WINDOW) >= bar - 1e-9)[0]
+            first = int(steps[passed[0] + WINDOW - 1]) if len(passed) else None
             seed = Path(path).parts[-5]
             per_seed[seed] = {
                 "steps_to_bar": first,

@@ -191,16 +191,28 @@ def test_one_sac_run_reads_at_each_slower_pace_within_its_minutes():
     sys.path.insert(0, str(ROOT / "benchmarks"))
     from simulated_person import at_pace
 
-    evaluations = [{"steps": n, "minutes": n / 25 / 60, "return": r} for n, r in ((3000, -90.0), (9000, 120.0))]
+    done = ((3000, -90.0), (5000, 110.0), (7000, 90.0), (9000, 120.0))  # walks as 3 in a row from 5,000 to 9,000
+    evaluations = [{"steps": n, "minutes": n / 25 / 60, "return": r} for n, r in done]
     row = {"algo": "sac", "env_id": "BipedalWalker-v3", "pace": 25.0, "max_minutes": 6.0, "evaluations": evaluations,
            "minutes_to_bar": 6.0, "steps_to_bar": 9000}  # fmt: skip
     at_10 = at_pace(row, 10.0, 10.0)  # 10 minutes at 10 steps/s are 6,000 steps: the walk at 9,000 is after them
     assert (at_10["pace"], at_10["minutes_to_bar"], at_10["steps_to_bar"]) == (10.0, None, None)
-    assert [e["minutes"] for e in at_10["evaluations"]] == [5.0]
+    assert [e["minutes"] for e in at_10["evaluations"]] == [5.0, 5000 / 600]
     at_10_longer = at_pace(row, 10.0, 15.0)
     assert (at_10_longer["minutes_to_bar"], at_10_longer["steps_to_bar"]) == (15.0, 9000)
     with pytest.raises(ValueError, match="only SAC"):
         at_pace({**row, "algo": "cair"}, 10.0, 10.0)
+
+
+def test_a_simulated_person_reaches_the_bar_only_as_three_evaluations_in_a_row():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from simulated_person import first_at_bar
+
+    def of(successes: list[float]) -> list[dict]:
+        return [{"steps": 5000 * (i + 1), "success": s} for i, s in enumerate(successes)]
+
+    assert first_at_bar("RobotPushMultiReach-v0", of([0.1, 0.9, 0.1, 0.2])) is None  # one lucky evaluation
+    assert first_at_bar("RobotPushMultiReach-v0", of([0.1, 0.9, 0.3, 0.3, 0.6]))["steps"] == 20_000  # 0.9, 0.3, 0.3
 
 
 def test_diagnosis_acts_on_normalized_observations_when_given_a_normalizer():
