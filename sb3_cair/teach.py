@@ -249,9 +249,7 @@ class StopSignals:
         ``KeyboardInterrupt`` raised while C code runs can come out as that code's error: pygame drawing a
         BipedalWalker-v3 frame reports it as ``TypeError: invalid end_pos argument``.
         """
-        if isinstance(error, KeyboardInterrupt):
-            return self.received or "SIGINT"
-        return self.received
+        return self.received or ("SIGINT" if isinstance(error, KeyboardInterrupt) else None)
 
     def __enter__(self) -> StopSignals:
         for signum in self.SIGNALS:
