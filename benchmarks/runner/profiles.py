@@ -211,7 +211,9 @@ PROFILES: dict[str, dict] = {
     "env-learning": {
         "seeds": [0, 1, 2],
         "rows": [
-            f"{r.task}/{r.name}" for r in ENV_LEARNING_ROWS if r.task == "rpmb" and not r.name.endswith(("-all", "-ln-jsrl"))
+            f"{r.task}/{r.name}"
+            for r in ENV_LEARNING_ROWS
+            if r.task == "rpmb" and not r.name.endswith(("-all", "-ln-jsrl", "-softq"))
         ],
         "budgets": {"rpmb": Budget(50_000, 2_500, 10, 10_000)},
         "params": [],
@@ -232,6 +234,7 @@ PROFILES: dict[str, dict] = {
                 "cair-push-small-ln",
                 "cair-push-small-jsrl",
                 "cair-push-small-ln-jsrl",
+                "cair-push-small-ln-jsrl-softq",
             )
         ],
         "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000, final_episodes=100)},

@@ -187,12 +187,16 @@ ENV_LEARNING_MECHANISMS = {
     # added after seed 0 of the single mechanisms (IBRL's target diverged there; LayerNorm and Env's episodes each
     # lifted Env alone): the two together, not in the profile's default rows
     "ln-jsrl": (f"policy_kwargs:{SMALL_LN}", "env_episode_share:0.25"),
+    # added after seed 1 of ln-jsrl at 100,000 steps (Env alone at 0.65-0.75 from 85,000 while Teach, and the blend
+    # that trusts it, fell to 0.10-0.15; Env's critic in range): the blend's trust scaled by how surely Env's bounded
+    # critic rates Teach's action below Env's own (HandoverCAIR's soft Q-filter; IBRL's acting rule, softened)
+    "ln-jsrl-softq": (f"policy_kwargs:{SMALL_LN}", "env_episode_share:0.25", "trust_filter:'soft_q'"),
 }
 ENV_LEARNING_ROWS = [
     Row("rpmb", "cair-push-small", "cair", "RobotPushMultiReach-v0", "cair", (f"policy_kwargs:{SMALL}",)),
     Row("rpmb", "sac-small", "sac", "RobotPushMultiReach-v0", "sac", (f"policy_kwargs:{SMALL}",)),
     # (IBRL's target lost: it is HandoverCAIR's, --algo cair_handover; the cells of seed 0 ran it as --algo cair)
-    *[Row("rpmb", f"cair-push-small-{name}", "cair_handover" if name in ("ibrl", "all") else "cair",
+    *[Row("rpmb", f"cair-push-small-{name}", "cair_handover" if name in ("ibrl", "all", "ln-jsrl-softq") else "cair",
           "RobotPushMultiReach-v0", "cair", params)
       for name, params in ENV_LEARNING_MECHANISMS.items()],
     # BipedalWalker-v3 with the shipped entry's networks (400x300: the walk is the signal there, and Env's critic left
