@@ -74,6 +74,13 @@ def _wall_clock(cell: Path, steps: np.ndarray) -> np.ndarray:
     return np.where(index < len(times), times[np.minimum(index, len(times) - 1)], np.nan)
 
 
+def wall_at(run: Run, index: int) -> float:
+    """The training wall-clock (s) at evaluation ``index``; at an evaluation after the last logged episode's end (the
+    budget's, where the last episode was cut), the cell's whole wall-clock, an upper bound."""
+    value = float(run.wall[index])
+    return value if np.isfinite(value) else float(run.wall_total)
+
+
 def final_of(cell: Path) -> dict | None:
     """A cell's final evaluation (``final_evaluation.json``: in its folder, or beside its model), if it has one."""
     found = [cell / "final_evaluation.json", *sorted(cell.glob("logs/*/*/final_evaluation.json"))]

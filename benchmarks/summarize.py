@@ -41,6 +41,7 @@ from runs import (
     level,
     load_runs,
     random_floor,
+    wall_at,
 )
 
 warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)  # rliable -> arch
@@ -150,7 +151,7 @@ def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
             hit = np.nonzero(level(run.values[: len(steps)]) >= 0.5 - 1e-9)[0]
             at = hit[0] + 2 if len(hit) else None  # the last of the three
             reached.append(f"{int(run.steps[at]):,}" if at is not None else f">{int(steps[-1]):,}")
-            minutes.append(f"{run.wall[at] / 60:.1f}" if at is not None else "-")
+            minutes.append(f"{wall_at(run, at) / 60:.1f}" if at is not None else "-")
         half = int(np.argmin(np.abs(steps - steps[-1] / 2)))
         lines.append(
             f"| {name} | {len(runs)} | {', '.join(reached)} | {', '.join(minutes)} | "

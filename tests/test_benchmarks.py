@@ -641,3 +641,13 @@ def test_tamer_diagnose_scores_h_on_each_cells_own_states(tmp_path):
 
 def test_the_teaching_pages_no_teacher_reference_equals_its_regeneration_from_the_cells():
     assert "matches the cells" in run(["benchmarks/no_teacher_reference.py", "--check"])
+
+
+def test_the_wall_clock_of_an_evaluation_after_the_last_logged_episode_is_the_cells_whole():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from types import SimpleNamespace
+
+    from runs import wall_at
+
+    run = SimpleNamespace(wall=np.array([60.0, np.nan]), wall_total=900.0)  # the budget's evaluation: no episode end
+    assert (wall_at(run, 0), wall_at(run, 1)) == (60.0, 900.0)
