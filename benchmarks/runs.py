@@ -156,11 +156,18 @@ def level(values: np.ndarray, window: int = 3) -> np.ndarray:
     return np.convolve(values, np.ones(window) / window, mode="valid")
 
 
+def level_reached_at(values: np.ndarray, threshold: float, window: int = 3) -> int | None:
+    """The index of the last evaluation of the first ``window`` consecutive ones whose mean reaches ``threshold``
+    (None if none does)."""
+    reached = np.nonzero(level(np.asarray(values, dtype=float), window) >= threshold - 1e-9)[0]
+    return int(reached[0]) + window - 1 if len(reached) else None
+
+
 def first_level(run: Run, threshold: float, window: int = 3) -> int | None:
     """The step count of the last evaluation of the first ``window`` consecutive ones whose mean reaches
     ``threshold`` (None if none does)."""
-    reached = np.nonzero(level(run.values, window) >= threshold - 1e-9)[0]
-    return int(run.steps[reached[0] + window - 1]) if len(reached) else None
+    at = level_reached_at(run.values, threshold, window)
+    return int(run.steps[at]) if at is not None else None
 
 
 def held_values(run: Run, n: int, times: np.ndarray) -> np.ndarray:

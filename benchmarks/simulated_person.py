@@ -1,7 +1,7 @@
 """
 A person's minutes, simulated end to end: how long a person would teach until CAIR walks (BipedalWalker-v3, a
 return above 100) or reaches 50% success (Robot Push Multi, reading B), at a given pace. Both as the mean of three
-consecutive deterministic evaluations, a level one lucky evaluation cannot make (``runs.level``).
+consecutive deterministic evaluations, a level one lucky evaluation cannot make (``runs.level_reached_at``).
 
     python benchmarks/simulated_person.py --env BipedalWalker-v3 --paces 25 10 --seeds 0 1 2 --max-minutes 30
 
@@ -38,7 +38,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np
 from _common import code_version, write_result
 from diagnose import rollouts
-from runs import level
+from runs import level_reached_at
 
 HERE = Path(__file__).resolve().parent
 #: the rule the person judges with and the bar, by task
@@ -75,8 +75,8 @@ WINDOW = 3
 def first_at_bar(env_id: str, evaluations: list[dict[str, Any]]) -> dict[str, Any] | None:
     """The last evaluation of the first :data:`WINDOW` in a row whose mean passes the task's bar, or ``None``."""
     metric, bar = TASKS[env_id]["bar"]
-    passed = np.nonzero(level(np.array([e[metric] for e in evaluations], dtype=float), WINDOW) >= bar - 1e-9)[0]
-    return evaluations[int(passed[0]) + WINDOW - 1] if len(passed) else None
+    at = level_reached_at(np.array([e[metric] for e in evaluations]), bar, WINDOW)
+    return evaluations[at] if at is not None else None
 
 
 def run(
@@ -190,8 +190,8 @@ def long_profile_reference(env_id: str, paces: list[float]) -> dict[str, Any]:
             with np.load(path) as data:
                 values = data["results"].mean(axis=1) if metric == "return" else data["successes"].mean(axis=1)
                 steps = data["timesteps"]
-            passed = np.nonzero(level(values, WINDOW) >= bar - 1e-9)[0]
-            first = int(steps[passed[0] + WINDOW - 1]) if len(passed) else None
+            at = level_reached_at(values, bar, WINDOW)
+            first = int(steps[at]) if at is not None else None
             seed = Path(path).parts[-5]
             per_seed[seed] = {
                 "steps_to_bar": first,
