@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from runs import Run, group, level, load_runs, wall_at
+from runs import Run, group, level, level_reached_at, load_runs, wall_at
 
 RESULTS = Path(__file__).resolve().parent / "results"
 PAGE = Path(__file__).resolve().parents[1] / "docs" / "results" / "verdicts.md"
@@ -84,7 +84,8 @@ def reaches_half(cair: str) -> Judge:
         minutes = []
         for run, hit in zip(runs, reached, strict=True):
             if hit:
-                index = int(np.nonzero(level(run.values) >= 0.5 - 1e-9)[0][0]) + 2
+                index = level_reached_at(run.values, 0.5)
+                assert index is not None  # (hit: its best level reaches 0.5)
                 minutes.append(f"{wall_at(run, index) / 60:.0f} min")
         verdict = "reached on every seed" if all(reached) else f"reached on {sum(reached)} of {len(runs)} seeds"
         shown = " / ".join(f"{b:.2f}" for b in best)

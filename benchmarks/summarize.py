@@ -38,7 +38,7 @@ from runs import (
     chosen,
     group,
     held_values,
-    level,
+    level_reached_at,
     load_runs,
     random_floor,
     wall_at,
@@ -148,8 +148,7 @@ def table_rpm(rows: dict[str, list[Run]]) -> list[str]:
         steps, matrix = aligned(runs)
         reached, minutes = [], []
         for run in runs:  # a level one lucky evaluation cannot make (issue 50): the first 3 in a row averaging 0.5
-            hit = np.nonzero(level(run.values[: len(steps)]) >= 0.5 - 1e-9)[0]
-            at = hit[0] + 2 if len(hit) else None  # the last of the three
+            at = level_reached_at(run.values[: len(steps)], 0.5)  # the last of the three
             reached.append(f"{int(run.steps[at]):,}" if at is not None else f">{int(steps[-1]):,}")
             minutes.append(f"{wall_at(run, at) / 60:.1f}" if at is not None else "-")
         half = int(np.argmin(np.abs(steps - steps[-1] / 2)))

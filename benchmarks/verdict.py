@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 from runner.profiles import CONFIRM_CHOSEN
-from runs import RPM_TASKS, TASK_NAMES, Run, aligned, group, held_values, level, load_runs
+from runs import RPM_TASKS, TASK_NAMES, Run, aligned, group, held_values, level_reached_at, load_runs
 
 SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
 
@@ -71,8 +71,7 @@ def _mark(met: bool | None) -> str:
 def first_at(run: Run, at: float = SUCCESS_LEVEL, upto: int | None = None) -> int | None:
     """The index of the last of the run's first three consecutive evaluations whose mean is ``at`` or above (among
     its first ``upto``), None if none is."""
-    hit = np.nonzero(level(run.values[:upto]) >= at - 1e-9)[0]
-    return int(hit[0]) + 2 if len(hit) else None
+    return level_reached_at(run.values[:upto], at)
 
 
 def mean_by(run: Run, seconds: float) -> float:
