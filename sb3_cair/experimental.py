@@ -20,8 +20,30 @@ import numpy as np
 from sb3_cair.cair.cair import CAIR
 from sb3_cair.cair.env_learning import TeachProposalTarget
 from sb3_cair.cair.teach_update import train_teach_conservative, train_towards_taken
+from sb3_cair.cair.trust_factors import OutcomeHandover
 
 __all__ = ["HandoverCAIR"]
+
+
+def check_outcome_window(window: Any, env_episode_share: Any) -> int | None:
+    """``outcome_window``: None, or a whole number of episodes of at least 2 with Env acting some episodes alone."""
+    if window is None:
+        return None
+    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 2:
+        raise ValueError(
+            "outcome_window must be None (off) or a whole number of at least 2: how many of Env's own training "
+            f"episodes each comparison with the blend's takes, got {window!r}."
+        )
+    if (
+        not isinstance(env_episode_share, (int, float, np.number))
+        or isinstance(env_episode_share, bool)
+        or not (env_episode_share > 0)
+    ):
+        raise ValueError(
+            "outcome_window compares the episodes Env's actor acts alone with the blend's, so it needs "
+            f"env_episode_share > 0 (e.g. 0.25), got env_episode_share={env_episode_share!r}."
+        )
+    return int(window)
 
 
 class HandoverCAIR(CAIR):
@@ -43,6 +65,9 @@ class HandoverCAIR(CAIR):
     :param teach_proposal_target: ``False`` (default, SAC's target) or ``True``: Env's TD target bootstraps from the
         better, under Env's target critic, of Env's and Teach's actions at the next state (IBRL's target;
         :class:`~sb3_cair.cair.env_learning.TeachProposalTarget`)
+    :param outcome_window: ``None`` (default) or ``w`` episodes (with ``env_episode_share > 0``): the trust follows
+        the returns of the training episodes Env's actor acted alone against the blend's, in blocks of ``w`` of Env's
+        (:class:`~sb3_cair.cair.trust_factors.OutcomeHandover`)
     :param args: CAIR's positional arguments
     :param kwargs: CAIR's keyword arguments
     """
@@ -63,6 +88,7 @@ class HandoverCAIR(CAIR):
         teach_bc_actions: str = "approved",
         teach_cql_coef: float = 0.0,
         teach_proposal_target: bool = False,
+        outcome_window: int | None = None,
         **kwargs: Any,
     ):
         self._handover_given = dict(
@@ -70,14 +96,26 @@ class HandoverCAIR(CAIR):
             env_bc_coef=env_bc_coef, teach_bc_actions=teach_bc_actions, teach_cql_coef=teach_cql_coef,
             teach_proposal_target=teach_proposal_target,
         )  # fmt: skip
+        self.outcome_window = check_outcome_window(outcome_window, kwargs.get("env_episode_share", 0.0))
+        self._outcome: OutcomeHandover | None = None
         try:
             super().__init__(*args, **kwargs)
         finally:
             del self._handover_given
 
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        outcome = getattr(self, "_outcome", None)  # (a loaded model's, as saved)
+        if self.outcome_window is not None and (outcome is None or len(outcome.returns) != self.n_envs):
+            self._outcome = outcome = OutcomeHandover(self.outcome_window, self.n_envs)
+        self.policy.outcome_scale = outcome.scale if outcome is not None else 1.0
+
     def _store_transition(self, replay_buffer: Any, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray,
                           dones: np.ndarray, infos: list[dict[str, Any]]) -> None:  # fmt: skip
+        env_acted = None if self._env_episodes is None else self._env_episodes.acting.copy()  # (before the redraw)
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
+        if self._outcome is not None and env_acted is not None:
+            self.policy.outcome_scale = self._outcome.update(reward, dones, env_acted)
         if self._engagement is not None:  # (the mixin has validated every feedback value)
             spoke = [info.get(self.feedback_key, 0) != 0 for info in infos]
             self.policy.engagement_scale = self._engagement.update(spoke)
@@ -85,6 +123,9 @@ class HandoverCAIR(CAIR):
     def dump_logs(self) -> None:
         if self.engagement_window is not None:
             self.logger.record("rollout/trust_engagement", self.policy.engagement_scale)
+        if self._outcome is not None:
+            self.logger.record("rollout/trust_outcome", self.policy.outcome_scale)
+            self.logger.record("rollout/outcome_z", self._outcome.last_z)
         super().dump_logs()
 
     def _train_env(self, gradient_steps: int, batch_size: int) -> None:

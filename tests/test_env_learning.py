@@ -1,9 +1,12 @@
 """Env learning from the blend's data: LayerNorm critics, Teach's proposal in Env's target (IBRL), Env acting alone on
 a share of the episodes (JSRL), and the evaluations of each learner alone. Each option is off by default."""
 
+import csv
+
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv
 from torch import nn
 
@@ -129,8 +132,9 @@ def test_env_acts_alone_in_its_episodes_and_the_blend_elsewhere():
     assert not th.allclose(blend, env_only)  # (so that the check above could fail)
 
 
-def test_env_episode_share_acts_env_alone_in_training_and_is_logged():
+def test_env_episode_share_acts_env_alone_in_training_and_is_logged(tmp_path):
     model = small_cair(env_episode_share=0.5, kappa=1.0)
+    model.set_logger(configure(str(tmp_path), ["csv"]))
     seen = []
     original = model.policy.blended_distribution
 
@@ -139,10 +143,13 @@ def test_env_episode_share_acts_env_alone_in_training_and_is_logged():
         return original(observation)
 
     model.policy.blended_distribution = spy  # type: ignore[method-assign]
-    model.learn(1200)  # six Pendulum episodes of 200 steps
-    assert model._env_episodes.episodes == 6
+    model.learn(1200, log_interval=1)  # six Pendulum episodes of 200 steps
+    episodes = model._env_episodes
+    assert episodes.episodes == 6
     assert set(seen) == {True, False} and model.policy.env_acts is None
-    assert 0.0 <= model.logger.name_to_value["rollout/env_episodes"] <= 1.0
+    with open(tmp_path / "progress.csv") as f:
+        last = list(csv.DictReader(f))[-1]
+    assert float(last["rollout/env_episodes"]) == pytest.approx(episodes.env_episodes / episodes.episodes)
 
 
 def evaluated(tmp_path, **kwargs):
@@ -220,3 +227,73 @@ def test_a_resumed_run_fills_the_evaluations_made_before_an_array_was_kept_with_
         assert data[key].shape == (2, 2) and np.isnan(data[key][0]).all() and np.isfinite(data[key][1]).all(), key
     for key in ("q_mean", "ent_coef", "teach_q_mean"):  # one value per evaluation
         assert data[key].shape == (2,) and np.isnan(data[key][0]) and np.isfinite(data[key][1]), key
+
+
+def test_the_outcome_hand_over_moves_one_stage_a_block_by_the_episodes_evidence_only():
+    from sb3_cair.cair.trust_factors import OutcomeHandover
+
+    def block(handover, env_returns, blend_returns):
+        # one environment; each episode ends in the step that brings its return
+        for value, by_env in [(r, False) for r in blend_returns] + [(r, True) for r in env_returns]:
+            scale = handover.update(np.array([value]), np.array([True]), np.array([by_env]))
+        return scale
+
+    handover = OutcomeHandover(window=4, n_envs=1)
+    assert handover.scale == 1.0
+    better, worse = [-10.0, -12.0, -11.0, -9.0], [-50.0, -60.0, -55.0, -45.0]
+    assert block(handover, better, worse) == 0.5 and handover.blocks == 1 and handover.last_z > 1.645
+    assert block(handover, [-30.0, -40.0, -20.0, -35.0], [-25.0, -45.0, -30.0, -32.0]) == 0.5  # no evidence: kept
+    assert block(handover, better, worse) == 0.25
+    assert block(handover, better, worse) == 0.0
+    assert block(handover, better, worse) == 0.0  # the ladder's end
+    assert block(handover, worse, better) == 0.25  # the blend's episodes better: one stage back
+    # a block waits for its window of Env's episodes; the blend's alone never close it
+    waiting = OutcomeHandover(window=4, n_envs=1)
+    assert block(waiting, better[:3], worse * 10) == 1.0 and waiting.blocks == 0
+    # returns are summed per environment over the steps of each episode
+    two = OutcomeHandover(window=2, n_envs=2)
+    for _ in range(3):
+        two.update(np.array([-1.0, -2.0]), np.array([False, False]), np.array([True, False]))
+    two.update(np.array([-1.0, -2.0]), np.array([True, True]), np.array([True, False]))
+    assert two.env_returns == [-4.0] and two.blend_returns == [-8.0]
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(outcome_window=1, env_episode_share=0.25), "at least 2"),
+        (dict(outcome_window=2.5, env_episode_share=0.25), "whole number"),
+        (dict(outcome_window=True, env_episode_share=0.25), "whole number"),
+        (dict(outcome_window=10), "env_episode_share > 0"),
+        (dict(outcome_window=10, env_episode_share=0.0), "env_episode_share > 0"),
+    ],
+)
+def test_bad_outcome_windows(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        HandoverCAIR("MlpPolicy", taught_pendulum(), policy_kwargs=SMALL, **kwargs)
+
+
+def test_the_outcome_hand_over_runs_in_training_scales_the_blend_and_is_saved(tmp_path):
+    model = HandoverCAIR("MlpPolicy", taught_pendulum(), learning_starts=100, batch_size=64, policy_kwargs=SMALL, seed=0,
+                         env_episode_share=0.5, outcome_window=2, kappa=1.0)  # fmt: skip
+    model.set_logger(configure(str(tmp_path), ["csv"]))
+    model.learn(1600, log_interval=1)  # eight Pendulum episodes of 200 steps, each drawn Env's or the blend's
+    outcome = model._outcome
+    assert outcome.blocks >= 1 and np.isfinite(outcome.last_z)
+    with open(tmp_path / "progress.csv") as f:
+        last = list(csv.DictReader(f))[-1]
+    assert float(last["rollout/trust_outcome"]) == model.policy.outcome_scale == outcome.scale
+    assert float(last["rollout/outcome_z"]) == pytest.approx(outcome.last_z)
+    obs = th.as_tensor(np.stack([model.observation_space.sample() for _ in range(8)]))
+    model.policy.outcome_scale = 1.0
+    followed = model.policy._predict(obs, deterministic=True)
+    model.policy.outcome_scale = 0.0  # the ladder's end: the blend is Env's actor
+    with th.no_grad():
+        assert th.allclose(model.policy._predict(obs, deterministic=True), model.actor(obs, deterministic=True))
+    assert not th.allclose(followed, model.actor(obs, deterministic=True))
+    outcome.stage = 2
+    model.save(tmp_path / "m")
+    loaded = HandoverCAIR.load(tmp_path / "m")
+    assert loaded._outcome.stage == 2 and loaded.policy.outcome_scale == 0.25
+    with pytest.warns(UserWarning, match="trained with outcome_window=2.*HandoverCAIR"):
+        CAIR.load(tmp_path / "m")

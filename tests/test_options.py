@@ -223,7 +223,8 @@ def test_optional_term_off_changes_nothing_and_on_runs_in_training(tmp_path, opt
 
 
 @pytest.mark.parametrize("option", ["trust_filter", "engagement_window", "consistency_prior", "env_bc_coef",
-                                    "teach_bc_actions", "teach_cql_coef", "teach_proposal_target"])  # fmt: skip
+                                    "teach_bc_actions", "teach_cql_coef", "teach_proposal_target",
+                                    "outcome_window"])  # fmt: skip
 def test_the_options_that_lost_are_not_cairs(option):
     from sb3_cair.cair.cair import HANDOVER_OPTIONS
 

@@ -213,7 +213,7 @@ PROFILES: dict[str, dict] = {
         "rows": [
             f"{r.task}/{r.name}"
             for r in ENV_LEARNING_ROWS
-            if r.task == "rpmb" and not r.name.endswith(("-all", "-ln-jsrl", "-softq"))
+            if r.task == "rpmb" and not r.name.endswith(("-all", "-ln-jsrl", "-softq", "-outcome"))
         ],
         "budgets": {"rpmb": Budget(50_000, 2_500, 10, 10_000)},
         "params": [],
@@ -235,6 +235,7 @@ PROFILES: dict[str, dict] = {
                 "cair-push-small-jsrl",
                 "cair-push-small-ln-jsrl",
                 "cair-push-small-ln-jsrl-softq",
+                "cair-push-small-ln-jsrl-outcome",
             )
         ],
         "budgets": {"rpmb": Budget(100_000, 5_000, 20, 10_000, final_episodes=100)},

@@ -191,12 +191,18 @@ ENV_LEARNING_MECHANISMS = {
     # that trusts it, fell to 0.10-0.15; Env's critic in range): the blend's trust scaled by how surely Env's bounded
     # critic rates Teach's action below Env's own (HandoverCAIR's soft Q-filter; IBRL's acting rule, softened)
     "ln-jsrl-softq": (f"policy_kwargs:{SMALL_LN}", "env_episode_share:0.25", "trust_filter:'soft_q'"),
+    # added after the soft Q-filter lost there (it handed over from the first evaluation, by a critic not yet right):
+    # the trust handed over by what Env's own episodes achieve against the blend's (JSRL's curriculum reads the
+    # learner's success), in blocks of 10 of Env's episodes (about 2,500 steps on reading B), fixed before any run
+    "ln-jsrl-outcome": (f"policy_kwargs:{SMALL_LN}", "env_episode_share:0.25", "outcome_window:10"),
 }
+#: the mechanisms above that run as HandoverCAIR (--algo cair_handover): their options are not CAIR's
+HANDOVER_ROWS = ("ibrl", "all", "ln-jsrl-softq", "ln-jsrl-outcome")
 ENV_LEARNING_ROWS = [
     Row("rpmb", "cair-push-small", "cair", "RobotPushMultiReach-v0", "cair", (f"policy_kwargs:{SMALL}",)),
     Row("rpmb", "sac-small", "sac", "RobotPushMultiReach-v0", "sac", (f"policy_kwargs:{SMALL}",)),
     # (IBRL's target lost: it is HandoverCAIR's, --algo cair_handover; the cells of seed 0 ran it as --algo cair)
-    *[Row("rpmb", f"cair-push-small-{name}", "cair_handover" if name in ("ibrl", "all", "ln-jsrl-softq") else "cair",
+    *[Row("rpmb", f"cair-push-small-{name}", "cair_handover" if name in HANDOVER_ROWS else "cair",
           "RobotPushMultiReach-v0", "cair", params)
       for name, params in ENV_LEARNING_MECHANISMS.items()],
     # BipedalWalker-v3 with the shipped entry's networks (400x300: the walk is the signal there, and Env's critic left

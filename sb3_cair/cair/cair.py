@@ -62,7 +62,7 @@ SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
 #: and IBRL's target for Env (the env-learning ablation: Env's critic left its range with it).
 HANDOVER_OPTIONS: dict[str, Any] = dict(trust_filter=None, engagement_window=None, consistency_prior=None,
                                         env_bc_coef=0.0, teach_bc_actions="approved", teach_cql_coef=0.0,
-                                        teach_proposal_target=False)  # fmt: skip
+                                        teach_proposal_target=False, outcome_window=None)  # fmt: skip
 
 
 class CAIR(FeedbackCollector, SAC):
@@ -232,6 +232,7 @@ class CAIR(FeedbackCollector, SAC):
         handover = {**HANDOVER_OPTIONS, **getattr(self, "_handover_given", {})}  # (HandoverCAIR's, before this)
         policy_kwargs = blend_policy_kwargs("CAIR", policy_kwargs, kappa, trust_measure, trust, handover.pop("trust_filter"))
         teach_proposal_target = handover.pop("teach_proposal_target")
+        handover.pop("outcome_window")  # (HandoverCAIR's own: it keeps and applies it)
         teach_options = check_options(
             teach_learning_rate=teach_learning_rate, teach_buffer_size=teach_buffer_size, teach_gamma=teach_gamma,
             teach_ent_coef=teach_ent_coef, teach_bc_coef=teach_bc_coef,

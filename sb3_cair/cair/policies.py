@@ -257,6 +257,8 @@ class CAIRPolicy(SACPolicy):
         self.engagement_scale = 1.0
         #: The same from the teacher's consistency with Env's critic (CAIR's ``consistency_prior``); 1: none.
         self.consistency_scale = 1.0
+        #: The same from the outcomes of Env's own training episodes against the blend's (``outcome_window``); 1: none.
+        self.outcome_scale = 1.0
         super().__init__(*args, **kwargs)
 
     @property
@@ -366,7 +368,7 @@ class CAIRPolicy(SACPolicy):
             mean_teach = self._q_filtered(observation, mean_env, mean_teach)
         elif self._trust_filter == "soft_q":
             scale = self._soft_q_scale(observation, mean_env, mean_teach)
-        factor = self.engagement_scale * self.consistency_scale
+        factor = self.engagement_scale * self.consistency_scale * self.outcome_scale
         if factor != 1.0:
             scale = factor if scale is None else scale * factor
         if self.env_acts is not None:  # Env's actor alone in these environments (trust 0 gives Env's mean exactly)

@@ -1,8 +1,9 @@
 """
-Factors on CAIR's trust in Teach (not in the paper, off by default; measured in the results' "What was tried", where
-neither beats the paper's blend): the teacher's engagement (``engagement_window``) and Policy Shaping's consistency
-of the teacher with Env's critic (``consistency_prior``). Each gives a number in [0, 1] that the policy multiplies
-the trust by (``CAIRPolicy.engagement_scale``, ``consistency_scale``).
+Factors on CAIR's trust in Teach (not in the paper, off by default; measured in the results' "What was tried"): the
+teacher's engagement (``engagement_window``), Policy Shaping's consistency of the teacher with Env's critic
+(``consistency_prior``), and the outcomes of Env's own training episodes against the blend's (``outcome_window``).
+Each gives a number in [0, 1] that the policy multiplies the trust by (``CAIRPolicy.engagement_scale``,
+``consistency_scale``, ``outcome_scale``).
 """
 
 from __future__ import annotations
@@ -93,3 +94,59 @@ class TeacherConsistency:
         self.counted += int(sure.sum())
         self.agreed += int((sure & agree).sum())
         return self.scale
+
+
+class OutcomeHandover:
+    """
+    The trust's factor from what Env's actor achieves on its own (``outcome_window``, with ``env_episode_share > 0``):
+    the returns of the training episodes Env's actor acted alone are compared, block by block, with those of the
+    episodes the blend acted, as Jump-Start RL moves its guide's horizon by the learner's own success (Uchendu et al.,
+    ICML 2023). A block closes when Env has acted ``window`` episodes in it; Welch's statistic
+    ``z = (mean_env - mean_blend) / sqrt(var_env / n_env + var_blend / n_blend)`` then moves the factor one stage
+    down the ladder ``1, 1/2, 1/4, 0`` where ``z > 1.645`` (Env's episodes better, one-sided 5%), one stage up where
+    ``z < -1.645`` (the blend's better), and leaves it otherwise; the next block starts empty, so that no episode is
+    tested twice. The factor starts at 1 (the paper's blend) and only evidence from the episodes moves it: a critic
+    plays no part, so an untrained or diverged one cannot hand control over.
+
+    :param window: how many of Env's episodes a block needs (at least 2)
+    :param n_envs: how many environments are collected from
+    """
+
+    LADDER = (1.0, 0.5, 0.25, 0.0)
+    Z = 1.645
+
+    def __init__(self, window: int, n_envs: int) -> None:
+        self.window = int(window)
+        self.stage = 0
+        self.returns = np.zeros(n_envs)  # the running return of each environment's current episode
+        self.env_returns: list[float] = []  # the block's episodes, by who acted them
+        self.blend_returns: list[float] = []
+        self.blocks = 0  # blocks closed so far
+        self.last_z = float("nan")  # the statistic of the last block
+
+    @property
+    def scale(self) -> float:
+        return self.LADDER[self.stage]
+
+    def update(self, rewards: np.ndarray, dones: np.ndarray, env_acted: np.ndarray) -> float:
+        """Take one step's rewards and ends per environment, and which environments' episodes Env acted alone (as
+        they were during this step); the factor after it."""
+        self.returns += np.asarray(rewards, dtype=float).reshape(-1)
+        for index in np.flatnonzero(dones):
+            (self.env_returns if env_acted[index] else self.blend_returns).append(float(self.returns[index]))
+            self.returns[index] = 0.0
+        if len(self.env_returns) >= self.window and len(self.blend_returns) >= 2:
+            self._close_block()
+        return self.scale
+
+    def _close_block(self) -> None:
+        env, blend = np.asarray(self.env_returns), np.asarray(self.blend_returns)
+        spread = np.sqrt(env.var(ddof=1) / len(env) + blend.var(ddof=1) / len(blend))
+        gap = env.mean() - blend.mean()
+        self.last_z = float(gap / spread) if spread > 0 else float(np.sign(gap) * np.inf)
+        if self.last_z > self.Z:
+            self.stage = min(self.stage + 1, len(self.LADDER) - 1)
+        elif self.last_z < -self.Z:
+            self.stage = max(self.stage - 1, 0)
+        self.env_returns, self.blend_returns = [], []
+        self.blocks += 1
