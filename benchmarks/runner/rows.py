@@ -197,12 +197,12 @@ ENV_LEARNING_MECHANISMS = {
     "ln-jsrl-outcome": (f"policy_kwargs:{SMALL_LN}", "env_episode_share:0.25", "outcome_window:10"),
 }
 #: the mechanisms above that run as HandoverCAIR (--algo cair_handover): their options are not CAIR's
-HANDOVER_ROWS = ("ibrl", "all", "ln-jsrl-softq", "ln-jsrl-outcome")
+ENV_LEARNING_HANDOVER = ("ibrl", "all", "ln-jsrl-softq", "ln-jsrl-outcome")
 ENV_LEARNING_ROWS = [
     Row("rpmb", "cair-push-small", "cair", "RobotPushMultiReach-v0", "cair", (f"policy_kwargs:{SMALL}",)),
     Row("rpmb", "sac-small", "sac", "RobotPushMultiReach-v0", "sac", (f"policy_kwargs:{SMALL}",)),
     # (IBRL's target lost: it is HandoverCAIR's, --algo cair_handover; the cells of seed 0 ran it as --algo cair)
-    *[Row("rpmb", f"cair-push-small-{name}", "cair_handover" if name in HANDOVER_ROWS else "cair",
+    *[Row("rpmb", f"cair-push-small-{name}", "cair_handover" if name in ENV_LEARNING_HANDOVER else "cair",
           "RobotPushMultiReach-v0", "cair", params)
       for name, params in ENV_LEARNING_MECHANISMS.items()],
     # BipedalWalker-v3 with the shipped entry's networks (400x300: the walk is the signal there, and Env's critic left
