@@ -25,6 +25,7 @@ import textwrap
 import warnings
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from _common import code_version, cpu_name
@@ -49,17 +50,33 @@ warnings.filterwarnings("ignore", message="random_state is deprecated", category
 SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
 
 
+def seeded_estimates(scores: dict[str, Any], func: Any, reps: int) -> tuple[dict[str, Any], dict[str, Any]]:
+    """rliable's ``get_interval_estimates``, each key's bootstrap drawn from seed 0: a regenerated report gives the
+    same intervals, whichever rows sit beside. (rliable's stratified bootstrap draws from NumPy's global generator
+    whatever ``random_state`` says; that generator's state is put back afterwards.)"""
+    from rliable import library as rly
+
+    point: dict[str, Any] = {}
+    interval: dict[str, Any] = {}
+    state = np.random.get_state()
+    try:
+        for key, score in scores.items():
+            np.random.seed(0)
+            one = rly.get_interval_estimates({key: score}, func, reps=reps)
+            point[key], interval[key] = one[0][key], one[1][key]
+    finally:
+        np.random.set_state(state)
+    return point, interval
+
+
 def bootstrap_curve(matrix: np.ndarray, reps: int = 5000) -> tuple[np.ndarray, np.ndarray]:
     """Mean over runs (rows) at each point (columns), and its 95% stratified-bootstrap interval (rliable)."""
-    from rliable import library as rly
     from rliable import metrics
 
     def mean_at_points(scores: np.ndarray) -> np.ndarray:
         return np.array([metrics.aggregate_mean(scores[..., t]) for t in range(scores.shape[-1])])
 
-    point, interval = rly.get_interval_estimates(
-        {"x": matrix[:, None, :]}, mean_at_points, reps=reps, random_state=np.random.RandomState(0)
-    )
+    point, interval = seeded_estimates({"x": matrix[:, None, :]}, mean_at_points, reps)
     return point["x"], interval["x"]
 
 
@@ -231,18 +248,17 @@ def aggregate_lines(task: str, rows: dict[str, list[Run]], reps: int = 5000) -> 
     (P(X > Y) over pairs of runs, ties counting half), with its interval. With three seeds the IQM is close to the
     mean, and the intervals are wide: they say how little three seeds pin down.
     """
-    from rliable import library as rly
     from rliable import metrics
 
     scores = {name: seed_scores(task, runs)[:, None] for name, runs in sorted(rows.items())}  # (seeds, 1 task)
-    point, interval = rly.get_interval_estimates(scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps=reps)
+    point, interval = seeded_estimates(scores, lambda x: np.array([metrics.aggregate_iqm(x)]), reps)
     lines = ["| row | IQM over seeds [95% CI] |", "|---|---|"]
     lines += [f"| {name} | {point[name][0]:.2f} [{interval[name][0][0]:.2f}, {interval[name][1][0]:.2f}] |" for name in scores]
     cair = [name for name in scores if name.startswith("cair")]
     baselines = [name for name in scores if not name.startswith("cair")]
     if cair and baselines:
         pairs = {f"{a},{b}": (scores[a], scores[b]) for a in cair for b in baselines}
-        p_point, p_interval = rly.get_interval_estimates(pairs, metrics.probability_of_improvement, reps=reps)
+        p_point, p_interval = seeded_estimates(pairs, metrics.probability_of_improvement, reps)
         lines += ["", "| CAIR row | baseline | P(CAIR > baseline) [95% CI] |", "|---|---|---|"]
         for key in pairs:
             a, b = key.split(",")

@@ -651,3 +651,21 @@ def test_the_wall_clock_of_an_evaluation_after_the_last_logged_episode_is_the_ce
 
     run = SimpleNamespace(wall=np.array([60.0, np.nan]), wall_total=900.0)  # the budget's evaluation: no episode end
     assert (wall_at(run, 0), wall_at(run, 1)) == (60.0, 900.0)
+
+
+def test_the_aggregate_intervals_are_the_same_on_regeneration_and_whichever_rows_sit_beside():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import summarize
+
+    steps = np.array([5000, 10000])
+
+    def runs(row, values):
+        return [summarize.Run("rpmb", row, seed, steps, np.full(2, v), np.full(2, v), steps / 50.0, 60.0, ["python"],
+                              "c", "t", 10_000) for seed, v in enumerate(values)]  # fmt: skip
+
+    rows = {"cair-push": runs("cair-push", [0.7, 0.3, 0.6]), "sac": runs("sac", [0.2, 0.25, 0.1])}
+    first = summarize.aggregate_lines("rpmb", rows, reps=500)
+    assert first == summarize.aggregate_lines("rpmb", rows, reps=500)
+    wider = summarize.aggregate_lines("rpmb", {**rows, "td3": runs("td3", [0.05, 0.3, 0.2])}, reps=500)
+    kept = [line for line in first if line.startswith(("| cair-push |", "| sac |"))]
+    assert len(kept) == 3 and all(line in wider for line in kept)
