@@ -1,0 +1,38 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 256
+  - - buffer_size
+    - 300000
+  - - ent_coef
+    - auto
+  - - env_episode_share
+    - 0.25
+  - - env_wrapper
+    - - sb3_cair.teachers.SeeableTeacher
+  - - gamma
+    - 0.98
+  - - gradient_steps
+    - 64
+  - - kappa
+    - 0.9
+  - - learning_rate
+    - 0.00073
+  - - learning_starts
+    - 10000
+  - - n_timesteps
+    - 50000
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - critic_layer_norm: true
+      net_arch:
+      - 400
+      - 300
+  - - tau
+    - 0.02
+  - - teach_ent_coef
+    - 0.1
+  - - teach_learning_rate
+    - 0.001
+  - - train_freq
+    - 64
