@@ -281,6 +281,17 @@ PROFILES: dict[str, dict] = {
         "params": [],
         "folder": "env_learning",
     },
+    # BipedalWalker-v3 at 100,000 steps (the long profile's budget and schedule; its bw/sac and bw/cair-seeable cells
+    # of seeds 0-2 are the baselines on the same resets): LayerNorm with Env's episodes, with and without the outcome
+    # hand-over, which needs Env's episodes to act (about 20 of them in 50,000 steps). Not run yet: about 100 min a
+    # cell here, two at a time (estimate); checkpoints every 10,000 steps (a cell resumes on the same machine).
+    "env-learning-bw-100k": {
+        "seeds": [0, 1, 2],
+        "rows": ["bw/cair-seeable-ln-jsrl", "bw/cair-seeable-ln-jsrl-outcome"],
+        "budgets": {"bw": Budget(100_000, 5_000, 5, 10_000)},
+        "params": [],
+        "folder": "env_learning_100k",
+    },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
         "seeds": [0, 1, 2, 3, 4, 5, 9, 10, 11, 12],  # ten, without the confirmation's reserved 6-8

@@ -208,7 +208,8 @@ ENV_LEARNING_ROWS = [
     # BipedalWalker-v3 with the shipped entry's networks (400x300: the walk is the signal there, and Env's critic left
     # its range by 35,000 steps on seed 6 at that size); the base row is rerun so that its evaluations read Env and
     # Teach alone. LayerNorm through the entry's policy_kwargs, kept otherwise.
-    *[Row("bw", f"cair-seeable-{name}", "cair_handover" if name == "ibrl" else "cair", "BipedalWalker-v3", "cair", params)
+    *[Row("bw", f"cair-seeable-{name}", "cair_handover" if name in ENV_LEARNING_HANDOVER else "cair", "BipedalWalker-v3",
+          "cair", params)
       for name, params in {
           "el": (),
           "ln": ("policy_kwargs:dict(net_arch=[400, 300], critic_layer_norm=True)",),
@@ -216,6 +217,10 @@ ENV_LEARNING_ROWS = [
           "jsrl": ("env_episode_share:0.25",),
           # (added when LayerNorm with Env's episodes led on reading B's seeds 0 and 2)
           "ln-jsrl": ("policy_kwargs:dict(net_arch=[400, 300], critic_layer_norm=True)", "env_episode_share:0.25"),
+          # (added when the outcome hand-over held reading B's seed 1; at 50,000 steps Env acts about 20 episodes,
+          # two blocks at most, so it runs at 100,000)
+          "ln-jsrl-outcome": ("policy_kwargs:dict(net_arch=[400, 300], critic_layer_norm=True)",
+                              "env_episode_share:0.25", "outcome_window:10"),
       }.items()],
 ]  # fmt: skip
 
