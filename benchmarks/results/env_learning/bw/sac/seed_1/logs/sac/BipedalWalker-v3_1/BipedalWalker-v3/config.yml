@@ -1,0 +1,27 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 256
+  - - buffer_size
+    - 300000
+  - - ent_coef
+    - auto
+  - - gamma
+    - 0.98
+  - - gradient_steps
+    - 64
+  - - learning_rate
+    - 0.00073
+  - - learning_starts
+    - 10000
+  - - n_timesteps
+    - 50000
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(log_std_init=-3, net_arch=[400, 300], use_expln=True)
+  - - tau
+    - 0.02
+  - - train_freq
+    - 64
+  - - use_sde
+    - true
