@@ -22,7 +22,6 @@ import os
 import platform
 import sys
 import textwrap
-import warnings
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -44,8 +43,6 @@ from runs import (
     random_floor,
     wall_at,
 )
-
-warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)  # rliable -> arch
 
 SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
 

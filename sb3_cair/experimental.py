@@ -113,7 +113,9 @@ class HandoverCAIR(CAIR):
 
     def _store_transition(self, replay_buffer: Any, buffer_action: np.ndarray, new_obs: Any, reward: np.ndarray,
                           dones: np.ndarray, infos: list[dict[str, Any]]) -> None:  # fmt: skip
-        env_acted = None if self._env_episodes is None else self._env_episodes.acting.copy()  # (before the redraw)
+        # who acted each episode, read before CAIR redraws it for the next (outcome_window needs env_episode_share)
+        episodes = self._env_episodes if self._outcome is not None else None
+        env_acted = episodes.acting.copy() if episodes is not None else None
         super()._store_transition(replay_buffer, buffer_action, new_obs, reward, dones, infos)
         if self._outcome is not None and env_acted is not None:
             self.policy.outcome_scale = self._outcome.update(reward, dones, env_acted)
