@@ -1,8 +1,7 @@
 """
 Options that lost in the benchmarks, kept to reproduce them: :class:`HandoverCAIR` is CAIR with the ways of handing
-control back to Env that the hand-over study tried, and IBRL's target for Env that the env-learning ablation tried
-(the documentation's "What was tried" has each one's result); and the outcome hand-over (``outcome_window``), kept
-here while the env-learning ablation measures it.
+control back to Env that the hand-over study tried, and the two that the env-learning ablation tried: IBRL's target
+for Env and the outcome hand-over (``outcome_window``). The documentation's "What was tried" has each one's result.
 None is in a shipped entry; none is CAIR's. In rl-zoo3 it is ``--algo cair_handover`` (the CAIR entries' files
 apply: ``-conf cair``).
 

@@ -59,8 +59,7 @@ SelfCAIR = TypeVar("SelfCAIR", bound="CAIR")
 
 #: The options that lost in the benchmarks, off in CAIR: :class:`sb3_cair.experimental.HandoverCAIR` takes them (the
 #: code they switch on is kept with Teach's update, the policy's blend and Env's learning): the hand-over study's six
-#: and IBRL's target for Env (the env-learning ablation: Env's critic left its range with it); and one being measured,
-#: the outcome hand-over (``outcome_window``), HandoverCAIR's until it wins.
+#: and IBRL's target for Env and the outcome hand-over (``outcome_window``) of the env-learning ablation.
 HANDOVER_OPTIONS: dict[str, Any] = dict(trust_filter=None, engagement_window=None, consistency_prior=None,
                                         env_bc_coef=0.0, teach_bc_actions="approved", teach_cql_coef=0.0,
                                         teach_proposal_target=False, outcome_window=None)  # fmt: skip
