@@ -12,9 +12,10 @@ lucky evaluation cannot make). A critic's reading at an evaluation is the mean, 
 evaluation visited, of the lower twin's value of its own actor's deterministic action (``q_mean``). A cell is flagged
 "out of range" when Env's reading leaves ``runs.CRITIC_RANGE`` at any evaluation (Robot Push Multi: [-110, +5]) or,
 on BipedalWalker-v3, three times SAC's range on the same seed; and when Env's entropy coefficient exceeds ten times
-SAC's largest on the same seed. Values are per seed, then the mean over seeds. The final evaluation (where the
-cells have one: ``benchmarks/final_eval.py``) plays 100 episodes a seed with the final model on resets no periodic
-evaluation plays; its successes are pooled over the seeds, with a Wilson 95% interval.
+SAC's largest on the same seed; SAC's own critic is read against the rewards' bound (Robot Push Multi). Values are
+per seed, then the mean over seeds. The final evaluation (where the cells have one: ``benchmarks/final_eval.py``)
+plays 100 episodes a seed with the final model on resets no periodic evaluation plays; its successes are pooled over
+the seeds, with a Wilson 95% interval.
 """
 
 from __future__ import annotations
@@ -146,7 +147,12 @@ def critic_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[s
                 continue
             teach = f"{np.nanmin(tq):+,.1f} to {np.nanmax(tq):+,.1f}" if tq is not None else "-"
             sac = sac_by_seed.get(run.seed)
-            found = "-" if name == sac_name else "; ".join(flags(task, run, sac)) or "none"
+            if name != sac_name:
+                found = "; ".join(flags(task, run, sac)) or "none"
+            else:  # SAC's own critic against the rewards' bound (on BipedalWalker-v3 it is the reference: none)
+                allowed = critic_range(task, run, None)
+                out = allowed is not None and (np.nanmin(q) < allowed[0] or np.nanmax(q) > allowed[1])
+                found = f"critic {np.nanmin(q):+,.0f} to {np.nanmax(q):+,.0f}" if out else "-" if allowed is None else "none"
             ratio = entropy_ratio(run, sac) if name != sac_name else None
             entropy = "-" if ent is None else f"{ent[-1]:.3f}" + (f" ({ratio:.1f}x)" if ratio is not None else "")
             lines.append(f"| {name} | {run.seed} | {np.nanmin(q):+,.1f} to {np.nanmax(q):+,.1f} | {q[-1]:+,.1f} | "

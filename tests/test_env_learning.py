@@ -200,6 +200,11 @@ def test_the_report_flags_a_critic_out_of_its_range_and_a_runaway_entropy_coeffi
     walker_sac = _run(runs, "sac", [-10, 5, 20, 30], [0.2, 0.1, 0.1, 0.1], task="bw")
     assert report.flags("bw", _run(runs, "cair", [-10, 20, 60, 80], [0.2, 0.1, 0.1, 0.1], task="bw"), walker_sac) == []
     assert report.flags("bw", _run(runs, "cair", [-10, 20, 60, 95], [0.2, 0.1, 0.1, 0.1], task="bw"), walker_sac)
+    # SAC's own critic is read against the rewards' bound too (the table's last column)
+    low_sac = _run(runs, "sac-small", [-3, -60, -118, -90], [0.2, 0.02, 0.02, 0.02])
+    table = report.critic_table("rpmb", {"sac-small": [low_sac], "cair": [fine]}, "sac-small")
+    assert table[2].endswith("| critic -118 to -3 |") and table[3].endswith("| none |")
+    assert report.critic_table("rpmb", {"sac-small": [sac]}, "sac-small")[2].endswith("| none |")
 
 
 def test_a_level_of_three_evaluations_is_not_met_by_one_lucky_evaluation():
