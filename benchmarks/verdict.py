@@ -1,9 +1,10 @@
 """
-The hand-over's bars, judged from a results folder written by ``benchmarks/run.py``: the numbers the issue "CAIR
-hands control to Env" asks for, computed the same way on the tuning seeds and on the confirmation's, so that no bar
-is read off by hand.
+A confirmation's bars, judged from a results folder written by ``benchmarks/run.py``: the numbers the issues "CAIR
+hands control to Env" (``handover-confirm``) and "Env learns from the blend's data" (``env-learning-confirm``) ask
+for, computed the same way on the tuning seeds and on the confirmation's, so that no bar is read off by hand.
 
     python benchmarks/verdict.py benchmarks/results/handover-confirm             # seeds 6-8, writes verdict.md there
+    python benchmarks/verdict.py benchmarks/results/env-learning-confirm         # seeds 13-15
     python benchmarks/verdict.py benchmarks/results/long --seeds 0 1 2 --out /tmp/tuning.md  # the tuning seeds
 
 Robot Push Multi (each reading present):
@@ -16,6 +17,14 @@ BipedalWalker-v3:
 
 3. the chosen CAIR's return (mean over seeds) is above SAC's and TD3's at every evaluation from 20,000 steps on;
 4. at the last evaluation it is not below SAC on any seed.
+
+Env's learning, on both tasks, where the cells recorded each learner's readings (``evaluations.npz``):
+
+5. Env's critic within what the rewards allow at every evaluation (Robot Push Multi: -110 to +5; BipedalWalker-v3:
+   three times SAC's range on the same seed), and its entropy coefficient within ten times SAC's
+   (``benchmarks/env_learning.py``'s flags, on every seed);
+6. Env's actor alone at 100,000 steps (the mean of the three evaluations up to it) at least at SAC's level there,
+   on the seed mean; against the best SAC row of the task (``sac``, and ``sac-small`` where it ran).
 
 The paper's blend (the shipped entry) is judged on the same bars beside it, and on BipedalWalker-v3 the evaluations
 where SAC is above it are listed: the crossover the paper describes, shown or shown absent.
@@ -37,8 +46,9 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from runner.profiles import CONFIRM_CHOSEN
-from runs import RPM_TASKS, TASK_NAMES, Run, aligned, group, held_values, level_reached_at, load_runs
+from env_learning import flags
+from runner.profiles import CONFIRM_CHOSEN, ENV_CONFIRM_CHOSEN
+from runs import RPM_TASKS, TASK_NAMES, Run, aligned, group, held_values, level, level_reached_at, load_runs
 
 SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
 
@@ -46,6 +56,10 @@ SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json
 #: profile's own, reading B's also for reading A) and the paper's blend, per task; every other row of a task whose
 #: name does not start with "cair" is a baseline
 CHOSEN = {**CONFIRM_CHOSEN, "rpm": CONFIRM_CHOSEN["rpmb"]}
+#: a confirmation folder whose chosen rows are not the hand-over's: the env-learning confirmation's (issue 49)
+CHOSEN_BY_FOLDER = {"env-learning-confirm": ENV_CONFIRM_CHOSEN}
+SAC_ROWS = ("sac", "sac-small")  # bar 6 reads the best of those a task has
+ENV_AT = 100_000
 PAPER = {"rpmb": "cair-push", "rpm": "cair-push", "bw": "cair-seeable"}
 BW_BASELINES = ("sac", "td3")  # bars 3 and 4 name them
 SUCCESS_LEVEL = 0.5
@@ -259,6 +273,48 @@ def bw_lines(rows: dict[str, list[Run]], chosen: str, paper: str, seeds: list[in
     return [*lines, *load_line(runs)]
 
 
+def env_lines(task: str, rows: dict[str, list[Run]], chosen: str, paper: str, seeds: list[int] | None) -> list[str]:
+    """Bars 5 and 6 of one task: Env's critic and entropy coefficient in range, and Env's actor alone at SAC's level
+    at 100,000 steps; judged on the seeds the chosen row and the task's SAC rows have finished."""
+    sacs = [name for name in SAC_ROWS if name in rows]
+    judged, runs, common = judged_runs(rows, chosen, paper, sacs, seeds, "Bars 5 and 6")
+    lines = [f"### {TASK_NAMES[task]}: Env's learning", "", *judged]
+    if runs is None:
+        return lines
+    cair = [name for name in (chosen, paper) if name in runs]
+    sac_by_seed = {r.seed: r for r in runs.get("sac", [])}
+
+    def at(values: np.ndarray, steps: np.ndarray) -> float:
+        upto = int(np.searchsorted(steps, ENV_AT, side="right"))  # the evaluations made by ENV_AT steps
+        levels = level(values[:upto])
+        return float(levels[-1]) if len(levels) else float("nan")
+
+    sac_level = {n: float(np.mean([at(r.values, r.steps) for r in runs[n]])) for n in sacs}
+    best = max(sacs, key=lambda n: sac_level[n])
+    lines += [""]
+    for name in cair:
+        role = "chosen setting" if name == chosen else "paper's blend"
+        lines += [f"**{name}** ({role}):"]
+        if not all("q_mean" in r.readings for r in runs[name]):
+            lines += ["- Bar 5: not judged (its cells did not record Env's critic).", ""]
+            continue
+        found = {r.seed: flags(task, r, sac_by_seed.get(r.seed)) for r in runs[name]}
+        out = [f"seed {seed}: {'; '.join(f)}" for seed, f in found.items() if f]
+        seeds_shown = f"seed{'s' * (len(common) > 1)} {', '.join(map(str, common))}"
+        lines += [f"- Bar 5, Env's critic and entropy coefficient in range on every seed: {_mark(not out)}"
+                  + (f" ({'; '.join(out)})." if out else f" ({seeds_shown}).")]  # fmt: skip
+        env = [r.alone.get("env") for r in runs[name]]
+        if any(v is None for v in env) or runs[name][0].steps[-1] < ENV_AT:
+            lines += [f"- Bar 6: not judged (no reading of Env's actor alone at {ENV_AT:,} steps).", ""]
+            continue
+        levels = [at(v, r.steps) for v, r in zip(env, runs[name], strict=True)]  # type: ignore[arg-type]
+        mean = float(np.mean(levels))
+        per_seed = ", ".join(f"seed {r.seed}: {v:.2f}" for r, v in zip(runs[name], levels, strict=True))
+        lines += [f"- Bar 6, Env alone at {ENV_AT:,} steps at least at SAC's level: {_mark(mean >= sac_level[best])} "
+                  f"({mean:.2f} against {best}'s {sac_level[best]:.2f}; {per_seed}).", ""]  # fmt: skip
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("results", type=Path, help="a profile's folder, e.g. benchmarks/results/handover-confirm")
@@ -276,16 +332,24 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(
             f"{args.results} is not a folder: give a profile's results folder, e.g. benchmarks/results/handover-confirm"
         )
-    chosen, paper = _pick(args.chosen, CHOSEN), _pick(args.paper, PAPER)
+    defaults = {**CHOSEN, **CHOSEN_BY_FOLDER.get(args.results.name, {})}
+    chosen, paper = _pick(args.chosen, defaults), _pick(args.paper, PAPER)
     runs = load_runs(args.results)
     shown = " ".join(argv if argv is not None else sys.argv[1:])
-    report = [f"# The hand-over's bars: {args.results.name}", "", f"Generated by `python benchmarks/verdict.py {shown}`.", ""]
+    report = [
+        f"# The confirmation's bars: {args.results.name}",
+        "",
+        f"Generated by `python benchmarks/verdict.py {shown}`.",
+        "",
+    ]
     for task in TASK_NAMES:
         rows = group(runs, task)
         if not rows:
             continue
         report += (rpm_lines(task, rows, chosen[task], paper[task], args.seeds, args.minutes) if task in RPM_TASKS
                    else bw_lines(rows, chosen[task], paper[task], args.seeds))  # fmt: skip
+        if any(r.readings for rs in rows.values() for r in rs):  # cells from before issue 49 recorded no readings
+            report += env_lines(task, rows, chosen[task], paper[task], args.seeds)
     if not runs:
         report += [f"No finished cells under {args.results}: nothing judged."]
     out = args.out or args.results / "verdict.md"

@@ -412,7 +412,7 @@ def test_a_time_limit_starts_only_the_cells_that_fit_and_lists_the_others(tmp_pa
 def test_the_confirmation_seeds_run_only_in_their_own_profile(tmp_path):
     runner = _runner()
     reserved = runner.profiles.RESERVED_SEEDS
-    assert sorted(reserved) == [6, 7, 8, 13, 14, 15]  # (13-15: issue 49's confirmation, whose profile is not made yet)
+    assert sorted(reserved) == [6, 7, 8, 13, 14, 15]
     for name, spec in runner.profiles.PROFILES.items():  # no other profile lists them among its seeds
         assert not {s for s in spec["seeds"] if reserved.get(s, name) != name}, name
     with pytest.raises(SystemExit, match=r"seeds \[6, 8\] are reserved for the profile 'handover-confirm'"):
@@ -424,6 +424,12 @@ def test_the_confirmation_seeds_run_only_in_their_own_profile(tmp_path):
     chosen = {c.row.task: c for c in cells if c.row.name in ("cair-push-tgamma09-envbc", "cair-seeable-envbc")}
     assert {task: c.budget.steps for task, c in chosen.items()} == {"rpmb": 100_000, "bw": 200_000}  # per task
     assert all(c.budget.checkpoint_every for c in cells)  # every cell goes on across sittings
+    cells = runner.cell.make_cells("env-learning-confirm", tmp_path, ["rpmb/sac-small", "bw/sac"], None)
+    assert sorted((c.label, c.budget.steps) for c in cells) == [
+        *((f"bw/sac/seed_{s}", 200_000) for s in (13, 14, 15)),
+        *((f"rpmb/sac-small/seed_{s}", 100_000) for s in (13, 14, 15)),
+    ]
+    assert all(c.budget.checkpoint_every for c in cells)
 
 
 def test_progress_counts_a_resumed_cells_speed_from_the_step_it_resumed_at(tmp_path):

@@ -1,4 +1,4 @@
-"""The hand-over's bars (benchmarks/verdict.py) on made-up runs whose verdicts are known."""
+"""A confirmation's bars (benchmarks/verdict.py) on made-up runs whose verdicts are known."""
 
 import sys
 from pathlib import Path
@@ -120,3 +120,30 @@ def test_the_script_writes_a_verdict_for_a_folder_and_refuses_what_is_not_one(tm
     assert "is not a folder" in capsys.readouterr().err
     with pytest.raises(SystemExit, match="task/name"):
         verdict.main([str(tmp_path), "--chosen", "cair-push"])
+
+
+def test_env_bars_flag_a_critic_out_of_range_and_read_env_alone_against_the_best_sac_at_100000_steps():
+    def cair(seed, q_high, env_level):
+        r = run("rpmb", "cair-push-small-ln-jsrl", seed, flat(0.5))
+        r.readings = {"q_mean": np.linspace(-60, q_high, len(STEPS)), "ent_coef": np.full(len(STEPS), 0.05)}
+        r.alone = {"env": np.array([0.1] * 17 + [env_level] * 3)}  # the three evaluations up to 100,000 steps
+        return r
+
+    def sac(row, seed, level):
+        r = run("rpmb", row, seed, flat(level))
+        r.readings = {"q_mean": np.full(len(STEPS), -50.0), "ent_coef": np.full(len(STEPS), 0.04)}
+        return r
+
+    baselines = [sac("sac", s, 0.2) for s in (13, 14)] + [sac("sac-small", s, 0.3) for s in (13, 14)]
+    good = [cair(13, -20, 0.4), cair(14, -10, 0.3)]
+    lines = verdict.env_lines("rpmb", rows_of([*good, *baselines]), "cair-push-small-ln-jsrl", "cair-push", None)
+    chosen = bars(lines, "cair-push-small-ln-jsrl")
+    assert "**met** (seeds 13, 14)" in chosen[0]
+    assert "**met** (0.35 against sac-small's 0.30; seed 13: 0.40, seed 14: 0.30)" in chosen[1]  # the better SAC row
+    bad = [cair(13, 40, 0.1), cair(14, -10, 0.3)]  # seed 13's critic reaches +40, where nothing above 0 exists
+    chosen = bars(verdict.env_lines("rpmb", rows_of([*bad, *baselines]), "cair-push-small-ln-jsrl", "cair-push", None),
+                  "cair-push-small-ln-jsrl")  # fmt: skip
+    assert "**missed** (seed 13: Env critic -60 to +40)" in chosen[0]
+    assert "**missed** (0.20 against sac-small's 0.30" in chosen[1]
+    none = verdict.env_lines("rpmb", rows_of(good), "cair-push-small-ln-jsrl", "cair-push", None)
+    assert "not judged (no finished cell of every baseline)" in none[-2]

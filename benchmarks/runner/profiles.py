@@ -52,6 +52,11 @@ class Budget:
 #: the hand-over setting each task's confirmation runs (``handover-confirm``), chosen on the tuning seeds by the rules
 #: in RESULTS.md section 17; ``benchmarks/verdict.py`` judges the same rows
 CONFIRM_CHOSEN = {"rpmb": "cair-push-tgamma09-envbc", "bw": "cair-seeable-envbc"}
+#: the setting issue 49's confirmation (``env-learning-confirm``) runs, per task, chosen on seeds 0-2 by the rule in
+#: docs/results/env_learning.md: LayerNorm in both learners' critics with Env acting a quarter of the episodes alone
+#: (the outcome hand-over on top of it lost on reading B: mean over the run 0.47 against 0.50, seed 0's final 0.34
+#: against 0.94)
+ENV_CONFIRM_CHOSEN = {"rpmb": "cair-push-small-ln-jsrl", "bw": "cair-seeable-ln-jsrl"}
 
 PROFILES: dict[str, dict] = {
     # Seconds: two rows, one seed, a few hundred steps (no learning to speak of; it checks the pipeline).
@@ -283,14 +288,33 @@ PROFILES: dict[str, dict] = {
     },
     # BipedalWalker-v3 at 100,000 steps (the long profile's budget and schedule; its bw/sac and bw/cair-seeable cells
     # of seeds 0-2 are the baselines on the same resets): LayerNorm with Env's episodes, with and without the outcome
-    # hand-over, which needs Env's episodes to act (about 20 of them in 50,000 steps). Not run yet: about 100 min a
-    # cell here, two at a time (estimate); checkpoints every 10,000 steps (a cell resumes on the same machine).
+    # hand-over, which needs Env's episodes to act (about 20 of them in 50,000 steps). Not run: the outcome hand-over
+    # lost on reading B first (docs/results/tried.md). About 100 min a cell here, two at a time (estimate).
     "env-learning-bw-100k": {
         "seeds": [0, 1, 2],
         "rows": ["bw/cair-seeable-ln-jsrl", "bw/cair-seeable-ln-jsrl-outcome"],
         "budgets": {"bw": Budget(100_000, 5_000, 5, 10_000)},
         "params": [],
         "folder": "env_learning_100k",
+    },
+    # Issue 49's confirmation on seeds 13-15, which chose nothing: the setting chosen on seeds 0-2 (ENV_CONFIRM_CHOSEN)
+    # against the paper's blend (the shipped entry as the ablation ran it: conf cair, 256x256 networks on reading B)
+    # and the baselines, at the handover-confirm profile's budgets: reading B at 100,000 steps with a final evaluation
+    # of 100 episodes, against SAC with the zoo's networks and with the ablation's 64x64 (sac-small), TD3 and both HER
+    # rows; BipedalWalker-v3 at 200,000 steps against SAC and TD3 (the zoo's tuned entries). Every cell takes a
+    # checkpoint every 10,000 steps and goes on across sittings while the machine keeps them.
+    "env-learning-confirm": {
+        "seeds": [13, 14, 15],
+        "rows": [
+            *[f"{task}/{name}" for task, name in ENV_CONFIRM_CHOSEN.items()],
+            *[f"rpmb/{name}" for name in ("cair-push", "sac", "sac-small", "td3", "sac-her", "sac-her-6envs")],
+            *[f"bw/{name}" for name in ("cair-seeable", "sac", "td3")],
+        ],
+        "budgets": {
+            "rpmb": Budget(100_000, 5_000, 20, 10_000, final_episodes=100),
+            "bw": Budget(200_000, 5_000, 5, 10_000),
+        },
+        "params": [],
     },
     # Paper-scale: 10 seeds, the zoo's budgets (for a bigger machine or a GPU).
     "paper": {
