@@ -278,6 +278,23 @@ def finite_or_none(value: Any) -> Any:
     return value
 
 
+def live_status(model: Any, learner: Any, learning_starts: int) -> dict[str, Any]:
+    """
+    What the page shows of the learner, at every frame: CAIR's current trust (None before the policy is asked, and
+    in an episode of Env's actor alone, where none is used), the updates per step made and asked (``learner``, a
+    :class:`~sb3_cair.human.ConcurrentLearner`, or None inline), ``learning_starts``, and for CAIR with
+    ``env_episode_share`` whether Env's actor acts this episode alone (``env_alone``; None for other learners).
+    """
+    trust = getattr(getattr(model, "policy", None), "last_trust", None)
+    ratio = learner.stats()["updates_per_step"] if learner is not None else None
+    asked = learner.updates_per_step if learner is not None else None
+    episodes = getattr(model, "_env_episodes", None)  # (who acts in the episodes to come is drawn as each starts)
+    alone = bool(episodes.acting[0]) if episodes is not None else None
+    return {"trust": None if trust is None or alone else float(trust.mean()), "updates_per_step": ratio,
+            "updates_per_step_asked": asked, "learning_starts": learning_starts, "env_alone": alone,
+            "env_episode_share": model.env_episode_share if alone is not None else None}  # fmt: skip
+
+
 def plan_session(args: argparse.Namespace) -> tuple[Any, Any, dict[str, Any], str, int, int, Path]:
     """
     What a session runs (``args`` as :func:`parse_args` gives them): the resume point (None for a new session), the
@@ -342,12 +359,7 @@ def main(argv: list[str] | None = None) -> None:
     holder: dict[str, Any] = {}
 
     def status() -> dict[str, Any]:
-        trust = getattr(getattr(holder.get("model"), "policy", None), "last_trust", None)
-        learner = holder.get("learner")
-        ratio = learner.stats()["updates_per_step"] if learner is not None else None
-        asked = learner.updates_per_step if learner is not None else None
-        return {"trust": None if trust is None else float(trust.mean()), "updates_per_step": ratio,
-                "updates_per_step_asked": asked, "learning_starts": starts}  # fmt: skip
+        return live_status(holder.get("model"), holder.get("learner"), starts)
 
     env = HumanTeacher(task_env, source, window=tuple(args.window), recorder=recorder, status=status)
     if point is None:

@@ -649,6 +649,37 @@ def test_the_summary_figure_draws_the_tasks_own_measure_and_no_empty_panel(tmp_p
         assert silent_png.size[1] == 250
 
 
+def test_a_session_records_which_episodes_envs_actor_acted_alone_and_no_trust_in_them(tmp_path):
+    from sb3_cair.human.progress import new_history, session_tracker
+    from sb3_cair.teach import live_status, summary_figure
+
+    clock = FakeClock()
+    source = FeedbackSource(steps_per_second=10, clock=clock)
+    holder: dict = {}
+
+    def status() -> dict:
+        return live_status(holder["model"], None, 20)
+
+    env = HumanTeacher(Ticker(), source, status=status, sleep=clock.sleep)
+    model = CAIR("MlpPolicy", env, learning_starts=20, batch_size=8, policy_kwargs=TINY, seed=0, env_episode_share=0.5)
+    holder["model"] = model
+    assert status()["env_episode_share"] == 0.5 and status()["env_alone"] in (True, False)
+    history = new_history()
+    model.learn(12 * 8, callback=session_tracker(history, status, source, env, model.feedback_key))
+    rng = np.random.default_rng(0)  # the draws of Env's episodes (CAIR's EnvEpisodes, seeded with the model)
+    drawn = [bool(rng.random(1)[0] < 0.5), *(bool(rng.random() < 0.5) for _ in range(7))]
+    assert history["episode_env_alone"] == drawn and 0 < sum(drawn) < 8, drawn
+    assert [e["env_alone"] for e in history["episodes"]] == drawn
+    trust = np.asarray(history["trust"]).reshape(8, 12)  # Ticker: 12-step episodes
+    for episode in range(2, 8):  # (learning starts at step 20: the policy acts from the third episode)
+        assert np.isnan(trust[episode]).all() == drawn[episode] and np.isfinite(trust[episode]).all() != drawn[episode]
+    inline = CAIR("MlpPolicy", Ticker(), policy_kwargs=TINY, seed=0)
+    assert live_status(inline, None, 20)["env_alone"] is None  # (the paper's CAIR: the blend acts in every episode)
+    history.update(presses=[], holds=[], controls=[])
+    summary_figure(history, tmp_path / "summary.png")  # Env's episodes as spans on the return's panel
+    assert (tmp_path / "summary.png").stat().st_size > 1000
+
+
 def test_episode_records_are_json_and_the_no_teacher_reference_covers_every_task_id():
     from sb3_cair.human.progress import episode_record, no_teacher_reference, reference_at
 
@@ -657,6 +688,7 @@ def test_episode_records_are_json_and_the_no_teacher_reference_covers_every_task
     assert record == {"episode": 3, "end_step": 400, "return": -12.5, "length": 100, "success": 1.0, "good": 2,
                       "bad": 1, "trust": None, "ever_at_goal": 1.0, "ball_off_table": None}  # fmt: skip
     assert "ever_at_goal" not in episode_record(0, 1, {"episode": {"r": 3.0, "l": 1}})  # (BipedalWalker-v3: no ball)
+    assert episode_record(3, 400, info, env_alone=True)["env_alone"] is True  # (only where the learner has such episodes)
     json.dumps(record, allow_nan=False)
     walker = no_teacher_reference("BipedalWalker-v3")
     assert walker["measure"] == "return" and walker["steps"] == sorted(walker["steps"])

@@ -290,6 +290,19 @@ def test_the_robot_waits_for_the_start_a_second_page_only_watches_and_caps_lock_
             behind = "0.40 of 1.00 asked: learning falls behind, slow the pace or keep the updates"
             assert first.inner_text("#updates") == behind
             assert "behind" in first.get_attribute("#updates", "class")
+            assert first.is_hidden("#acting-row")  # a learner without episodes of Env's actor alone: no such row
+            learning.update(env_alone=True, env_episode_share=0.25, trust=None)  # CAIR, in an episode of Env's own
+            first.wait_for_function("() => window.teachingPage.lastStatus.env_alone === true")
+            first.wait_for_timeout(200)
+            assert first.is_visible("#acting-row") and first.inner_text("#trust") == "- (the robot acts alone)"
+            assert first.inner_text("#acting") == (
+                "the robot alone, on the reward's learning (25% of the episodes); your signals still teach it"
+            )
+            learning.update(env_alone=False, trust=0.3)
+            first.wait_for_function("() => window.teachingPage.lastStatus.env_alone === false")
+            first.wait_for_timeout(200)
+            assert first.inner_text("#trust") == "0.300"
+            assert first.inner_text("#acting") == "your teaching with the reward's learning (trust above)"
             second = browser.new_context().new_page()
             second.goto(url)
             second.wait_for_function("() => window.teachingPage.pages && window.teachingPage.frames > 2", timeout=20_000)
@@ -362,11 +375,14 @@ def test_the_live_view_draws_each_episode_its_mean_and_the_same_entry_without_a_
                 info = {"episode": {"r": -100.0 + 20 * i, "l": 500}, "is_success": float(i % 3 == 0)}
                 if ball:
                     info.update(ever_at_goal=i % 3 == 0, ball_off_table=i % 4 == 1)
-                source.add_episode(episode_record(i, 500 * (i + 1), info, good=i, bad=1, trust=0.01))
+                source.add_episode(
+                    episode_record(i, 500 * (i + 1), info, good=i, bad=1, trust=0.01, env_alone=i % 3 == 1)
+                )  # (4 of them Env's actor's alone)
             page.wait_for_function("() => window.teachingPage.episodes === 12")
             last = "ball never at a goal" if ball else "return 120.0"  # (episode 11: no goal, on the table)
             assert page.inner_text("#last-episode") == f"{last}; good 11, bad 1 steps"
             assert "(12 so far)" in page.inner_text("#chart-legend")
+            assert "Hollow: the 4 episodes the robot acted alone." in page.inner_text("#chart-legend")
             assert ("success (1: the ball reached a goal)" if ball else "one episode's return") in page.inner_text(
                 "#chart-legend"
             )

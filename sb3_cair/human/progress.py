@@ -37,12 +37,14 @@ def episode_record(
     good: int = 0,
     bad: int = 0,
     trust: float | None = None,
+    env_alone: bool | None = None,
 ) -> dict[str, Any]:
     """
     One finished episode as the page and ``summary.json`` hold it: its index, the env step it ended at, its return
     and length (the Monitor's ``info["episode"]``), success (``is_success``), what the ball did on Robot Push Multi
-    (``ever_at_goal``, ``ball_off_table``), the person's good and bad signals in it, and the mean trust over it.
-    Values that are missing or not finite are ``None`` (JSON has no NaN).
+    (``ever_at_goal``, ``ball_off_table``), the person's good and bad signals in it, the mean trust over it and,
+    where the learner has episodes of Env's actor alone (CAIR's ``env_episode_share``), whether it was one
+    (``env_alone``). Values that are missing or not finite are ``None`` (JSON has no NaN).
     """
     monitor = info.get("episode", {}) or {}
     record: dict[str, Any] = {
@@ -55,6 +57,8 @@ def episode_record(
         "bad": int(bad),
         "trust": _finite(trust),
     }
+    if env_alone is not None:
+        record["env_alone"] = bool(env_alone)
     for key in ("ever_at_goal", "ball_off_table"):
         if key in info:
             record[key] = _finite(info[key])
@@ -93,16 +97,17 @@ def reference_at(reference: dict[str, Any] | None, step: int) -> float | None:
 def new_history() -> dict[str, list]:
     """What a live session tracks (see :class:`SessionTracker`), empty."""
     keys = ("step", "feedback", "trust", "episode_end_step", "episode_success", "episode_return", "over_time",
-            "episode_ever_at_goal", "episode_ball_off_table", "episodes")  # fmt: skip
+            "episode_ever_at_goal", "episode_ball_off_table", "episode_env_alone", "episodes")  # fmt: skip
     return {key: [] for key in keys}
 
 
 def session_tracker(history: dict[str, list], status: Any, source: Any, env: Any, feedback_key: str) -> Any:
     """
     A callback that fills ``history`` (:func:`new_history`) step by step: the feedback and trust of every step; at
-    every episode's end its success, return and ball, the pace and updates then (``over_time``), and its
-    :func:`episode_record`, which it also gives ``source`` (the page's live view). ``status()`` gives the trust and
-    the updates per step; ``env`` is the :class:`~sb3_cair.human.HumanTeacher` (its achieved pace). Training stops
+    every episode's end its success, return and ball, whether Env's actor acted it alone, the pace and updates then
+    (``over_time``), and its :func:`episode_record`, which it also gives ``source`` (the page's live view).
+    ``status()`` gives the trust, the updates per step and ``env_alone`` (None where the learner has no such
+    episodes); ``env`` is the :class:`~sb3_cair.human.HumanTeacher` (its achieved pace). Training stops
     when the source closes.
     """
     from stable_baselines3.common.callbacks import BaseCallback
@@ -124,6 +129,8 @@ def session_tracker(history: dict[str, list], status: Any, source: Any, env: Any
                 history["episode_success"].append(float(info.get("is_success", np.nan)))
                 for key in ("ever_at_goal", "ball_off_table"):  # (Robot Push Multi: what the ball did)
                     history[f"episode_{key}"].append(float(info.get(key, np.nan)))
+                alone = now.get("env_alone")  # (the episode that ended: who acts next is drawn after this step)
+                history.setdefault("episode_env_alone", []).append(alone)  # (a history resumed from before it: no key)
                 history["episode_return"].append(float(info.get("episode", {}).get("r", np.nan)))
                 first = history["episode_end_step"][-2] if len(history["episode_end_step"]) > 1 else 0
                 length = max(1, steps - first)  # this episode's steps: the last entries
@@ -131,7 +138,8 @@ def session_tracker(history: dict[str, list], status: Any, source: Any, env: Any
                 trusts = [t for t in history["trust"][-length:] if np.isfinite(t)]
                 record = episode_record(len(history["episode_end_step"]) - 1, steps, info,
                                         good=sum(v > 0 for v in credited), bad=sum(v < 0 for v in credited),
-                                        trust=float(np.mean(trusts)) if trusts else None)  # fmt: skip
+                                        trust=float(np.mean(trusts)) if trusts else None,
+                                        env_alone=alone)  # fmt: skip
                 history["episodes"].append(record)
                 source.add_episode(record)
             return not source.closed

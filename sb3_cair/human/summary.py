@@ -36,13 +36,24 @@ def _presses_panel(axis: Any, presses: list, holds: list, starts: np.ndarray, en
     axis.legend(loc="upper right", fontsize="small")
 
 
+def _env_alone_spans(axis: Any, alone: list, starts: np.ndarray, ends: np.ndarray) -> bool:
+    """The episodes Env's actor acted alone as light blue spans; whether there was one. A session resumed from one
+    recorded before these were has none for its first episodes."""
+    alone = [False] * (len(ends) - len(alone)) + list(alone)
+    for start, end, acted_alone in zip(starts, ends, alone, strict=True):
+        if acted_alone:
+            axis.axvspan(start, end, color="tab:blue", alpha=0.12, lw=0)
+    return any(alone)
+
+
 def summary_figure(history: dict[str, list], path: Path, reference: dict[str, Any] | None = None) -> None:
     """
     The session at a glance, one panel each, a panel only where the session has its data: the person's presses per
     episode (toggle holds shaded); the task's own measure per episode with its mean over the last 10 (on Robot Push
     Multi whether the ball reached a goal and left the table, and the success; elsewhere the return), with
     ``reference`` (:func:`sb3_cair.human.progress.no_teacher_reference`: the same entry without a teacher) dashed
-    over the session's steps; the trust. Pauses are grey spans on every panel, stopping teaching a dashed line.
+    over the session's steps, and the episodes Env's actor acted alone (CAIR's ``env_episode_share``) as light blue
+    spans; the trust. Pauses are grey spans on every panel, stopping teaching a dashed line.
     """
     import matplotlib
 
@@ -77,6 +88,7 @@ def summary_figure(history: dict[str, list], path: Path, reference: dict[str, An
         measure.plot(ends, returns, ".", ms=4, color="tab:orange", alpha=0.5)
         measure.plot(ends, rolling_mean(list(returns)), color="tab:orange", label="return (mean of 10)")
         measure.set_ylabel("return per episode")
+    alone = _env_alone_spans(measure, history.get("episode_env_alone", []), starts, ends)
     if reference is not None and len(ends) and reference["measure"] == ("success" if ball else "return"):
         steps = np.asarray(reference["steps"], dtype=float)
         shown = steps <= ends.max()  # within the session's steps (the axis is the session's)
@@ -100,6 +112,7 @@ def summary_figure(history: dict[str, list], path: Path, reference: dict[str, An
             for axis in axes:
                 axis.axvline(step, color="black", ls="--", lw=1)
     axes[0].set_title("grey: paused, dashed: stop teaching, shaded green / red: toggle held"
+                      + (", light blue: the robot acted alone" if alone else "")
                       + ("" if taught else " (no signal given)"), fontsize="small")  # fmt: skip
     axes[-1].set_xlabel("env steps")
     fig.tight_layout()
