@@ -68,10 +68,9 @@ def seeded_estimates(scores: dict[str, Any], func: Any, reps: int) -> tuple[dict
 
 def bootstrap_curve(matrix: np.ndarray, reps: int = 5000) -> tuple[np.ndarray, np.ndarray]:
     """Mean over runs (rows) at each point (columns), and its 95% stratified-bootstrap interval (rliable)."""
-    from rliable import metrics
 
-    def mean_at_points(scores: np.ndarray) -> np.ndarray:
-        return np.array([metrics.aggregate_mean(scores[..., t]) for t in range(scores.shape[-1])])
+    def mean_at_points(scores: np.ndarray) -> np.ndarray:  # rliable's aggregate_mean at every point at once
+        return np.mean(np.mean(scores, axis=0), axis=0)
 
     point, interval = seeded_estimates({"x": matrix[:, None, :]}, mean_at_points, reps)
     return point["x"], interval["x"]

@@ -507,6 +507,23 @@ def test_a_resumed_cell_is_estimated_by_the_steps_it_has_left(tmp_path):
     assert runner.cell.estimate_seconds(resumed, tmp_path) == pytest.approx(720.0)
 
 
+def test_a_curves_bootstrap_is_rliables_mean_at_each_point_and_the_same_when_regenerated():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import summarize
+    from rliable import metrics
+
+    def per_point(scores):  # rliable's aggregate mean, one point at a time (what the curve vectorizes)
+        return np.array([metrics.aggregate_mean(scores[..., t]) for t in range(scores.shape[-1])])
+
+    matrix = np.random.default_rng(3).random((3, 7))
+    mean, interval = summarize.bootstrap_curve(matrix, reps=300)
+    expected = summarize.seeded_estimates({"x": matrix[:, None, :]}, per_point, 300)
+    np.testing.assert_array_equal(mean, expected[0]["x"])
+    np.testing.assert_array_equal(interval, expected[1]["x"])
+    assert (interval[0] < mean).all() and (mean < interval[1]).all()
+    np.testing.assert_array_equal(summarize.bootstrap_curve(matrix, reps=300)[1], interval)  # seeded
+
+
 def test_the_bipedalwalker_table_sets_the_early_evaluations_beside_the_late_ones():
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import summarize
