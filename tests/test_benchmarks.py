@@ -290,6 +290,36 @@ def test_profiles_name_known_rows_and_noise_reuses_the_quick_folder(tmp_path):
     assert {c.folder.parts[len(tmp_path.parts)] for c in cells} == {"quick"}
 
 
+def _zoo_value(value):
+    """A hyperparameter as the zoo and CAIR read it: ``-params`` values and YAML strings such as "dict(...)" evaluated."""
+    if isinstance(value, str):
+        try:
+            return eval(value, {"dict": dict})  # the project's own YAML and rows, as the zoo evaluates -params
+        except (NameError, SyntaxError):
+            return value
+    return dict(value) if isinstance(value, dict) else value
+
+
+def test_every_committed_cair_cell_on_the_shipped_entry_runs_today_as_it_ran():
+    import yaml
+
+    runner = _runner()
+    entries = yaml.safe_load((ROOT / "hyperparams" / "cair.yml").read_text())
+    checked = 0
+    for (conf, env_id), pins in runner.rows.PINNED_BEFORE_ISSUE_49.items():
+        for key, row in runner.profiles.KNOWN_ROWS.items():
+            if row.conf != conf or row.env_id != env_id or not row.algo.startswith("cair"):
+                continue
+            today = {k: _zoo_value(v) for k, v in entries[env_id].items()}
+            today |= {p.split(":", 1)[0]: _zoo_value(p.split(":", 1)[1]) for p in row.params}
+            for config in sorted(ROOT.glob(f"benchmarks/results/*/{key}/seed_*/logs/*/*/*/config.yml"))[:1]:
+                ran = {k: _zoo_value(v) for k, v in yaml.load(config.read_text(), Loader=yaml.UnsafeLoader).items()}
+                for pinned_key in pins:  # a key the cell did not set ran at CAIR's default, as the pin's 0.0 does
+                    assert today.get(pinned_key, 0.0) == ran.get(pinned_key, 0.0), (key, config, pinned_key)
+                checked += 1
+    assert checked >= 20  # the shipped rows, the hand-over rows and the env-learning ablation's, at least
+
+
 def _runner():
     """The runner's package (``benchmarks/runner``), its rooms imported."""
     sys.path.insert(0, str(ROOT / "benchmarks"))

@@ -284,9 +284,29 @@ CONFIRM_ROWS = [
     *["rpm/cair-pg", "rpm/sac", "rpm/td3", "rpm/sac-her", "rpm/sac-her-6envs", "rpm/cair-push"],
 ]
 
-#: every row any profile may name, by "task/name"
+# What the CAIR rows of hyperparams/cair.yml ran before issue 49's setting shipped there: the rows above name the
+# entry's settings they change, and every other one of these keys is pinned to the value the entry had when their
+# cells ran, so that a committed cell's row keeps its meaning (and its command its result) when the entry changes.
+PINNED_BEFORE_ISSUE_49 = {
+    ("cair", "RobotPushMulti-v0"): {"policy_kwargs": "dict(net_arch=[256, 256])", "env_episode_share": "0.0"},
+    ("cair", "RobotPushMultiReach-v0"): {"policy_kwargs": "dict(net_arch=[256, 256])", "env_episode_share": "0.0"},
+    ("cair", "BipedalWalker-v3"): {"policy_kwargs": "dict(net_arch=[400, 300])", "env_episode_share": "0.0"},
+}
+
+
+def pinned(row: Row) -> Row:
+    """``row`` with the keys of :data:`PINNED_BEFORE_ISSUE_49` it does not set itself, where its entry is one of those."""
+    pins = PINNED_BEFORE_ISSUE_49.get((row.conf or "", row.env_id)) if row.algo in ("cair", "cair_handover") else None
+    if not pins:
+        return row
+    own = {param.split(":", 1)[0] for param in row.params}
+    return Row(row.task, row.name, row.algo, row.env_id, row.conf,
+               (*(f"{key}:{value}" for key, value in pins.items() if key not in own), *row.params))  # fmt: skip
+
+
+#: every row any profile may name, by "task/name" (the CAIR rows on cair.yml's entries pinned: :func:`pinned`)
 KNOWN_ROWS = {
-    f"{r.task}/{r.name}": r
+    f"{r.task}/{r.name}": pinned(r)
     for r in [*ROWS, *PAPER_ROWS, *ABLATION_ROWS, *NOISE_ROWS, *TAMER_ROWS, *READING_B_ROWS, *READING_B_TAMER_ROWS,
               *HANDOVER_ROWS, *ENV_LEARNING_ROWS, *LADDER_ROWS, *OBSERVATION_ROWS, *CAPACITY_ROWS, GOALPUSH_A_ROW]
 }  # fmt: skip
