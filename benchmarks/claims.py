@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from runner.profiles import ENV_CONFIRM_CHOSEN, PROFILES
 from runs import Run, group, level, level_reached_at, load_runs, wall_at
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -58,13 +59,13 @@ def _mean_success(run: Run) -> float:
 
 
 def faster(cair: str, baselines: tuple[str, ...]) -> Judge:
-    def judge(rows: dict[str, list[Run]]) -> tuple[str, str]:
+    def judge(rows: dict[str, list[Run]]) -> tuple[str, str, list[int]]:
         present = [b for b in baselines if b in rows]
         seeds = _common_seeds(rows, [cair, *present])
         ours = [_mean_success(_by_seed(rows[cair])[s]) for s in seeds]
         theirs = {b: [_mean_success(_by_seed(rows[b])[s]) for s in seeds] for b in present}
         best = max(theirs, key=lambda b: np.mean(theirs[b]))
-        ratio = np.mean(ours) / max(np.mean(theirs[best]), 1e-9)
+        ratio = np.mean(ours) / max(float(np.mean(theirs[best])), 1e-9)
         every_seed = all(o > max(theirs[b][i] for b in present) for i, o in enumerate(ours))
         verdict = "supported" if ratio >= 2 and every_seed else "not supported"
         return (
@@ -77,7 +78,7 @@ def faster(cair: str, baselines: tuple[str, ...]) -> Judge:
 
 
 def reaches_half(cair: str) -> Judge:
-    def judge(rows: dict[str, list[Run]]) -> tuple[str, str]:
+    def judge(rows: dict[str, list[Run]]) -> tuple[str, str, list[int]]:
         runs = sorted(rows[cair], key=lambda r: r.seed)
         best = [float(level(r.values).max()) for r in runs]
         reached = [b >= 0.5 - 1e-9 for b in best]
@@ -135,11 +136,26 @@ def bw_overtaken(rows: dict[str, list[Run]]) -> tuple[str, str, list[int]]:
     )
 
 
+def once_complete(judge: Judge, names: tuple[str, ...], seeds: tuple[int, ...]) -> Judge:
+    """``judge``, once every row of ``names`` has a finished cell on every one of ``seeds``; until then "pending",
+    with the count (a confirmation is judged whole, never on the seeds that happen to have finished first)."""
+
+    def pending_or_judged(rows: dict[str, list[Run]]) -> tuple[str, str, list[int]]:
+        done = [(n, s) for n in names for s in seeds if s in _by_seed(rows.get(n, []))]
+        if len(done) == len(names) * len(seeds):
+            return judge(rows)
+        return "pending", f"{len(done)} of {len(names) * len(seeds)} cells finished", sorted({s for _, s in done})
+
+    return pending_or_judged
+
+
 def _seeds(seeds: list[int]) -> str:
     return ", ".join(str(s) for s in seeds)
 
 
 RPM_BASELINES = ("sac", "td3", "sac-her", "sac-her-6envs")
+ENV_CHOSEN_RPMB = ENV_CONFIRM_CHOSEN["rpmb"]  # the setting issue 49's confirmation runs on reading B
+CONFIRM_SEEDS = tuple(PROFILES["env-learning-confirm"]["seeds"])
 CLAIMS = [
     Claim("CAIR with the seeable teacher leads early", "bw", "long", bw_leads_early, "paper_claims"),
     Claim("CAIR is overtaken later (to 200,000 steps)", "bw", "handover-confirm", bw_overtaken, "paper_claims"),
@@ -157,6 +173,14 @@ CLAIMS = [
           faster("dqn-tamer", ("dqn",)), "paper_claims"),
     Claim("(beyond the paper) a hand-over to Env is twice the best baseline (confirmation seeds)", "rpmb",
           "handover-confirm", faster("cair-push-tgamma09-envbc", RPM_BASELINES), "tried"),
+    # issue 49's confirmation on seeds 13-15 (which chose nothing) of the setting chosen on seeds 0-2
+    Claim("(beyond the paper) CAIR with LayerNorm and Env's episodes reaches 50% success within 100,000 steps "
+          "(confirmation seeds)", "rpmb", "env-learning-confirm",
+          once_complete(reaches_half(ENV_CHOSEN_RPMB), (ENV_CHOSEN_RPMB,), CONFIRM_SEEDS), "env_learning"),
+    Claim("(beyond the paper) CAIR with LayerNorm and Env's episodes learns twice as fast as SAC, TD3 and both HER "
+          "rows (100,000 steps, confirmation seeds)", "rpmb", "env-learning-confirm",
+          once_complete(faster(ENV_CHOSEN_RPMB, (*RPM_BASELINES, "sac-small")),
+                        (ENV_CHOSEN_RPMB, *RPM_BASELINES, "sac-small"), CONFIRM_SEEDS), "env_learning"),
 ]  # fmt: skip
 TASKS = {"bw": "BipedalWalker-v3", "rpm": "Robot Push Multi, reading A", "rpmb": "Robot Push Multi, reading B"}
 

@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -112,3 +113,23 @@ def test_verdicts_page_and_readme_table_equal_their_regeneration():
     assert claims.page(judged) == claims.PAGE.read_text(), "run python benchmarks/claims.py"
     assert claims.readme(judged, README.read_text()) == README.read_text(), "run python benchmarks/claims.py"
     assert len(judged) == len(claims.CLAIMS) and all(verdict for _, verdict, _, _ in judged)
+
+
+def test_a_confirmation_claim_is_pending_until_every_row_has_every_seed():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import claims
+        from runs import Run
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+
+    def run(row, seed, success):
+        steps = np.arange(1, 21) * 5000
+        return Run("rpmb", row, seed, steps, np.full(20, success), np.zeros(20), steps / 10.0, 2000.0, [], "", "", 100_000)
+
+    judge = claims.once_complete(claims.faster("cair", ("sac",)), ("cair", "sac"), (13, 14))
+    rows = {"cair": [run("cair", 13, 0.6), run("cair", 14, 0.6)], "sac": [run("sac", 13, 0.2)]}
+    assert judge(rows) == ("pending", "3 of 4 cells finished", [13, 14])
+    rows["sac"].append(run("sac", 14, 0.2))
+    verdict, number, seeds = judge(rows)
+    assert verdict == "supported" and "3.00 times" in number and seeds == [13, 14]
