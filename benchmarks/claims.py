@@ -136,6 +136,34 @@ def bw_overtaken(rows: dict[str, list[Run]]) -> tuple[str, str, list[int]]:
     )
 
 
+def bw_above_throughout(cair: str, baselines: tuple[str, ...] = ("sac", "td3"), start: int = 20_000) -> Judge:
+    """Issue 49's bars on BipedalWalker-v3: ``cair``'s seed mean above every baseline's at every evaluation from
+    ``start`` steps to the last, and at the last evaluation not below SAC's on any seed."""
+
+    def judge(rows: dict[str, list[Run]]) -> tuple[str, str, list[int]]:
+        names = (cair, *baselines)
+        seeds = _common_seeds(rows, list(names))
+        n = min(len(_by_seed(rows[name])[s].values) for name in names for s in seeds)
+        curves = {name: np.mean([_by_seed(rows[name])[s].values[:n] for s in seeds], axis=0) for name in names}
+        steps = _by_seed(rows[cair])[seeds[0]].steps[:n]
+        judged = steps >= start
+        best_other = np.max([curves[b] for b in baselines], axis=0)
+        above = int((curves[cair][judged] > best_other[judged]).sum())
+        not_below = sum(_by_seed(rows[cair])[s].values[n - 1] >= _by_seed(rows["sac"])[s].values[n - 1] for s in seeds)
+        met = above == int(judged.sum()) and not_below == len(seeds)
+        at_end = ", ".join(f"{name} {curves[name][-1]:.0f}" for name in names)
+        return (
+            ("supported" if met else "not supported"),
+            (
+                f"seed mean above {' and '.join(baselines)} at {above} of {int(judged.sum())} evaluations from "
+                f"{start:,} steps; at {int(steps[-1]):,}: {at_end}; not below sac on {not_below} of {len(seeds)} seeds"
+            ),
+            seeds,
+        )
+
+    return judge
+
+
 def once_complete(judge: Judge, names: tuple[str, ...], seeds: tuple[int, ...]) -> Judge:
     """``judge``, once every row of ``names`` has a finished cell on every one of ``seeds``; until then "pending",
     with the count (a confirmation is judged whole, never on the seeds that happen to have finished first)."""
@@ -155,6 +183,7 @@ def _seeds(seeds: list[int]) -> str:
 
 RPM_BASELINES = ("sac", "td3", "sac-her", "sac-her-6envs")
 ENV_CHOSEN_RPMB = ENV_CONFIRM_CHOSEN["rpmb"]  # the setting issue 49's confirmation runs on reading B
+ENV_CHOSEN_BW = ENV_CONFIRM_CHOSEN["bw"]  # and on BipedalWalker-v3
 CONFIRM_SEEDS = tuple(PROFILES["env-learning-confirm"]["seeds"])
 CLAIMS = [
     Claim("CAIR with the seeable teacher leads early", "bw", "long", bw_leads_early, "paper_claims"),
@@ -181,6 +210,10 @@ CLAIMS = [
           "rows (100,000 steps, confirmation seeds)", "rpmb", "env-learning-confirm",
           once_complete(faster(ENV_CHOSEN_RPMB, (*RPM_BASELINES, "sac-small")),
                         (ENV_CHOSEN_RPMB, *RPM_BASELINES, "sac-small"), CONFIRM_SEEDS), "env_learning"),
+    Claim("(beyond the paper) CAIR with LayerNorm and Env's episodes stays above SAC and TD3 from 20,000 to 200,000 "
+          "steps, and ends not below SAC on any seed (confirmation seeds)", "bw", "env-learning-confirm",
+          once_complete(bw_above_throughout(ENV_CHOSEN_BW), (ENV_CHOSEN_BW, "sac", "td3"), CONFIRM_SEEDS),
+          "env_learning"),
 ]  # fmt: skip
 TASKS = {"bw": "BipedalWalker-v3", "rpm": "Robot Push Multi, reading A", "rpmb": "Robot Push Multi, reading B"}
 

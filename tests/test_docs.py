@@ -133,3 +133,41 @@ def test_a_confirmation_claim_is_pending_until_every_row_has_every_seed():
     rows["sac"].append(run("sac", 14, 0.2))
     verdict, number, seeds = judge(rows)
     assert verdict == "supported" and "3.00 times" in number and seeds == [13, 14]
+
+
+def test_the_walker_confirmation_claim_needs_every_evaluation_from_20000_steps_and_every_seed_at_the_end():
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import claims
+        from runs import Run
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+
+    steps = np.arange(1, 41) * 5000
+
+    def run(row, seed, values):
+        values = np.asarray(values, dtype=float)
+        return Run("bw", row, seed, steps, values, values, steps / 10.0, 4000.0, [], "", "", 200_000)
+
+    flat = np.full(40, -50.0)
+    cair = np.full(40, 100.0)
+    rows = {"cair": [run("cair", s, cair) for s in (13, 14)], "sac": [run("sac", s, flat) for s in (13, 14)],
+            "td3": [run("td3", s, flat) for s in (13, 14)]}  # fmt: skip
+    judge = claims.bw_above_throughout("cair")
+    verdict, number, seeds = judge(rows)
+    assert verdict == "supported" and "at 37 of 37 evaluations from 20,000 steps" in number and seeds == [13, 14]
+    # below before 20,000 steps does not count; at one evaluation from it on does
+    early_dip = cair.copy()
+    early_dip[:3] = -200.0
+    rows["cair"] = [run("cair", s, early_dip) for s in (13, 14)]
+    assert judge(rows)[0] == "supported"
+    late_dip = cair.copy()
+    late_dip[20] = -200.0
+    rows["cair"] = [run("cair", 13, late_dip), run("cair", 14, cair)]  # seed mean at 105,000: -50, not above
+    assert judge(rows)[0] == "not supported"
+    # the seed mean above, but one seed below SAC at the last evaluation
+    last_low = cair.copy()
+    last_low[-1] = -60.0
+    rows["cair"] = [run("cair", 13, last_low), run("cair", 14, np.full(40, 300.0))]
+    verdict, number, _ = judge(rows)
+    assert verdict == "not supported" and "not below sac on 1 of 2 seeds" in number
