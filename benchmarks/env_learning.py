@@ -39,6 +39,15 @@ def schedule_of(runs: list[Run]) -> str:
     return "long" if gaps == {5_000} else "env-learning"
 
 
+def learner(run: Run) -> str:
+    """What a row without per-learner readings trains, for the tables' policy column: its zoo algorithm (SAC, TD3),
+    with HER where its entry's file is a HER one."""
+    command = run.command
+    algo = command[command.index("--algo") + 1].upper() if "--algo" in command[:-1] else "SAC"
+    conf = command[command.index("-conf") + 1] if "-conf" in command[:-1] else ""
+    return f"{algo}+HER" if "her" in conf else algo
+
+
 def curve(run: Run, policy: str) -> np.ndarray | None:
     """A run's metric for one policy at each evaluation: the blend's is the run's own (SAC's too)."""
     return run.values if policy == "blend" else run.alone.get(policy)
@@ -103,7 +112,7 @@ def row_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[str]
             means = [float(np.mean(c)) for c in curves]
             ends = [float(np.mean(c[-3:])) for c in curves]
             best = [float(level(c).max()) if len(level(c)) else float("nan") for c in curves]
-            shown = "SAC" if name == sac_name or not runs[0].alone else label
+            shown = learner(runs[0]) if not runs[0].alone else label
             lines.append(f"| {name} | {seeds} | {shown} | {_fmt(means, digits)} | {_fmt(ends, digits)} | "
                          f"{_fmt(best, digits)} |")  # fmt: skip
     return lines
@@ -124,7 +133,7 @@ def final_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[st
                 continue
             hits, n = sum(f["successes"] for _, f in found), sum(f["episodes"] for _, f in found)
             low, high = wilson_interval(hits, n)
-            shown = "SAC" if name == sac_name or not runs[0].alone else label
+            shown = learner(runs[0]) if not runs[0].alone else label
             seeds = ", ".join(str(seed) for seed, _ in found)
             per_seed = " / ".join(f"{f['success_rate']:.2f}" for _, f in found)
             lines.append(f"| {name} | {shown} | {seeds} | {hits / n:.2f} [{low:.2f}, {high:.2f}] | {per_seed} |")
