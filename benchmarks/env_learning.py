@@ -41,11 +41,12 @@ def schedule_of(runs: list[Run]) -> str:
 
 def learner(run: Run) -> str:
     """What a row without per-learner readings trains, for the tables' policy column: its zoo algorithm (SAC, TD3),
-    with HER where its entry's file is a HER one."""
+    with HER where its entry's file is a HER one or it trains on a goal-dict id (HER's)."""
     command = run.command
     algo = command[command.index("--algo") + 1].upper() if "--algo" in command[:-1] else "SAC"
     conf = command[command.index("-conf") + 1] if "-conf" in command[:-1] else ""
-    return f"{algo}+HER" if "her" in conf else algo
+    env = command[command.index("--env") + 1] if "--env" in command[:-1] else ""
+    return f"{algo}+HER" if "her" in conf or env.endswith("Goal-v0") else algo
 
 
 def curve(run: Run, policy: str) -> np.ndarray | None:

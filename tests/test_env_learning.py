@@ -212,13 +212,15 @@ def test_the_report_names_each_baseline_by_what_it_trains():
 
     def baseline(row, algo, conf):
         run = _run(runs, row, [-3, -20, -40], [0.2, 0.02, 0.02])
-        run.command = ["python", "-m", "sb3_cair.train", "--algo", algo, "--env", "RobotPushMultiReach-v0", "-conf", conf]
+        env = "RobotPushMultiReachGoal-v0" if row.endswith("goal") else "RobotPushMultiReach-v0"
+        run.command = ["python", "-m", "sb3_cair.train", "--algo", algo, "--env", env, "-conf", conf]
         return run
 
     rows = {"sac": [baseline("sac", "sac", "sac")], "td3": [baseline("td3", "td3", "td3")],
-            "sac-her": [baseline("sac-her", "sac", "sac_her")]}  # fmt: skip
+            "sac-her": [baseline("sac-her", "sac", "sac_her")],
+            "sac-her-goal": [baseline("sac-her-goal", "sac", "sac")]}  # fmt: skip
     shown = {line.split(" | ")[0].strip("| "): line.split(" | ")[2] for line in report.row_table("rpmb", rows, "sac")[2:]}
-    assert shown == {"sac": "SAC", "td3": "TD3", "sac-her": "SAC+HER"}
+    assert shown == {"sac": "SAC", "td3": "TD3", "sac-her": "SAC+HER", "sac-her-goal": "SAC+HER"}
 
 
 def test_a_level_of_three_evaluations_is_not_met_by_one_lucky_evaluation():
