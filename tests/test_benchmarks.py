@@ -300,13 +300,13 @@ def _zoo_value(value):
     return dict(value) if isinstance(value, dict) else value
 
 
-def test_every_committed_cair_cell_on_the_shipped_entry_runs_today_as_it_ran():
+def test_every_committed_cair_cell_on_a_shipped_entry_runs_today_as_it_ran():
     import yaml
 
     runner = _runner()
-    entries = yaml.safe_load((ROOT / "hyperparams" / "cair.yml").read_text())
     checked = 0
     for (conf, env_id), pins in runner.rows.PINNED_BEFORE_ISSUE_49.items():
+        entries = yaml.safe_load((ROOT / "hyperparams" / f"{conf}.yml").read_text())
         for key, row in runner.profiles.KNOWN_ROWS.items():
             if row.conf != conf or row.env_id != env_id or not row.algo.startswith("cair"):
                 continue
@@ -317,7 +317,7 @@ def test_every_committed_cair_cell_on_the_shipped_entry_runs_today_as_it_ran():
                 for pinned_key in pins:  # a key the cell did not set ran at CAIR's default, as the pin's 0.0 does
                     assert today.get(pinned_key, 0.0) == ran.get(pinned_key, 0.0), (key, config, pinned_key)
                 checked += 1
-    assert checked >= 20  # the shipped rows, the hand-over rows and the env-learning ablation's, at least
+    assert checked >= 25  # the shipped rows, the teacher variants', the hand-over rows and the ablation's, at least
 
 
 def _runner():

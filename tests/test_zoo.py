@@ -184,7 +184,12 @@ def test_shipped_setting_differs_from_the_paper_only_where_documented():
         old, new = paper[env_id], shipped[env_id]
         return {k: (old.get(k), new.get(k)) for k in set(old) | set(new) if old.get(k) != new.get(k)}
 
-    assert differing("RobotPushMulti-v0") == {"teach_bc_coef": (None, 0.4)}
+    assert differing("RobotPushMulti-v0") == {
+        "teach_bc_coef": (None, 0.4),
+        # issue 49: Env learns from the blend's data (LayerNorm in the critics, Env's episodes; 64x64 networks)
+        "env_episode_share": (None, 0.25),
+        "policy_kwargs": ("dict(net_arch=[256, 256])", "dict(net_arch=[64, 64], critic_layer_norm=True)"),
+    }
     assert differing("BipedalWalker-v3") == {
         "use_sde": (True, None),
         "policy_kwargs": ("dict(log_std_init=-3, net_arch=[400, 300], use_expln=True)", "dict(net_arch=[400, 300])"),

@@ -284,14 +284,18 @@ CONFIRM_ROWS = [
     *["rpm/cair-pg", "rpm/sac", "rpm/td3", "rpm/sac-her", "rpm/sac-her-6envs", "rpm/cair-push"],
 ]
 
-# What the CAIR rows of hyperparams/cair.yml ran before issue 49's setting shipped there: the rows above name the
-# entry's settings they change, and every other one of these keys is pinned to the value the entry had when their
-# cells ran, so that a committed cell's row keeps its meaning (and its command its result) when the entry changes.
+# What the CAIR rows on the shipped entries (cair.yml and its teacher variants) ran before issue 49's setting shipped
+# there: the rows above name the entry's settings they change, and every other one of these keys is pinned to the
+# value the entry had when their cells ran, so that a committed cell's row keeps its meaning (and its command its
+# result) when the entry changes.
+_BLEND_ONLY = {"env_episode_share": "0.0"}  # the blend acts in every episode
 PINNED_BEFORE_ISSUE_49 = {
-    ("cair", "RobotPushMulti-v0"): {"policy_kwargs": "dict(net_arch=[256, 256])", "env_episode_share": "0.0"},
-    ("cair", "RobotPushMultiReach-v0"): {"policy_kwargs": "dict(net_arch=[256, 256])", "env_episode_share": "0.0"},
-    ("cair", "BipedalWalker-v3"): {"policy_kwargs": "dict(net_arch=[400, 300])", "env_episode_share": "0.0"},
-}
+    **{(conf, env_id): {"policy_kwargs": "dict(net_arch=[256, 256])", **_BLEND_ONLY}
+       for conf in ("cair", "cair_pg", "cair_goalpush", "cair_noisy", "cair_sparse", "cair_oracle", "cair_stops")
+       for env_id in ("RobotPushMulti-v0", "RobotPushMultiReach-v0")},
+    **{(conf, "BipedalWalker-v3"): {"policy_kwargs": "dict(net_arch=[400, 300])", **_BLEND_ONLY}
+       for conf in ("cair", "cair_stops")},
+}  # fmt: skip
 
 
 def pinned(row: Row) -> Row:

@@ -1,13 +1,15 @@
 # CAIR hyperparameters for rl-zoo3:  python -m sb3_cair.train --algo cair --env ENV_ID
-# Keys CAIR adds to SAC's (see README): kappa, trust_measure, teach_learning_rate, teach_gamma, teach_ent_coef,
-# teach_buffer_size, feedback_key, feedback_horizon. The teacher enters through env_wrapper.
+# Keys CAIR adds to SAC's (see README): kappa, trust_measure, env_episode_share, teach_learning_rate, teach_gamma,
+# teach_ent_coef, teach_buffer_size, feedback_key, feedback_horizon; its policy adds critic_layer_norm. The teacher
+# enters through env_wrapper.
 # Variants that change only the teacher are files of their own: cair_pg.yml, cair_noisy.yml, cair_sparse.yml,
 # cair_oracle.yml (pick one with `-conf cair_pg`). The paper's setting, as shipped before the learner study
 # (benchmarks/RESULTS.md section 7) changed two things below, is cair_paper.yml (`-conf cair_paper`).
 
 # Robot Push Multi with the push teacher (the paper's main setting).
-# Both learners as in the authors' research code: lr 1e-3, 256x256, batch 256, tau 0.005, gamma 0.99,
-# one gradient step each per env step, buffers 1e6 (Env) and 1e5 (Teach), Teach entropy 0.1, kappa 0.9.
+# Both learners as in the authors' research code: lr 1e-3, batch 256, tau 0.005, gamma 0.99, one gradient step
+# each per env step, buffers 1e6 (Env) and 1e5 (Teach), Teach entropy 0.1, kappa 0.9; the networks (256x256 there)
+# and the two settings that let Env learn from the blend's data are this project's (below).
 # Env entropy: SAC's 'auto' (the reference's fixed 0.5 is for BipedalWalker's reward scale). Not tuned here.
 RobotPushMulti-v0: &rpm-push
   env_wrapper:
@@ -30,7 +32,12 @@ RobotPushMulti-v0: &rpm-push
   # Not in the paper: pull Teach's actor towards the actions the teacher approved (learner study, RESULTS.md
   # 7.3; the paper's value, 0, is in cair_paper.yml).
   teach_bc_coef: 0.4
-  policy_kwargs: "dict(net_arch=[256, 256])"
+  # Not in the paper: Env learns from the blend's data (issue 49, docs/results/env_learning.md): LayerNorm in both
+  # learners' critics (RLPD) and Env's actor acting a quarter of the training episodes alone (Jump-Start RL), with
+  # 64x64 networks; chosen on seeds 0-2 of reading B, confirmed on seeds 13-15. The paper's networks and blend in
+  # every episode: policy_kwargs "dict(net_arch=[256, 256])" and env_episode_share 0 (cair_paper.yml).
+  env_episode_share: 0.25
+  policy_kwargs: "dict(net_arch=[64, 64], critic_layer_norm=True)"
 
 # BipedalWalker-v3 with the seeable teacher (thresholds of the reference code, SeeableTeacher's defaults).
 # Env learner: the zoo's tuned SAC entry for BipedalWalker-v3 (sac.yml of rl-zoo3 2.9) without its gSDE

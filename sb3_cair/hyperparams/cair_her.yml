@@ -1,8 +1,9 @@
 # CAIR with HER relabelling for the Env learner (issue 24's "Env learning from what Teach makes happen", not in the
 # paper): the goal-conditioned variant of Robot Push Multi (a Dict observation), the push teacher, and Env's buffer
 # a HerReplayBuffer (the zoo's Fetch settings: future strategy, 4 sampled goals), so that the goals Teach's pushes
-# bring the ball to teach Env too. Everything else is cair.yml's Robot Push Multi entry; Teach's buffer holds the
-# feedback transitions as they came (no relabelling: the feedback is about the goal the episode had).
+# bring the ball to teach Env too. Everything else is cair.yml's Robot Push Multi entry as it was when this option
+# lost (256x256 networks, no LayerNorm, the blend in every episode); Teach's buffer holds the feedback transitions as
+# they came (no relabelling: the feedback is about the goal the episode had).
 # python -m sb3_cair.train --algo cair --env RobotPushMultiReachGoal-v0 -conf cair_her
 
 RobotPushMultiGoal-v0: &rpm-her

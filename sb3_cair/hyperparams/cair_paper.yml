@@ -1,8 +1,10 @@
 # The paper's CAIR, as shipped before the learner study changed the defaults (benchmarks/RESULTS.md, section 7):
 #   python -m sb3_cair.train --algo cair --env RobotPushMulti-v0 -conf cair_paper
 # No term pulls Teach towards approved actions (teach_bc_coef 0), and BipedalWalker-v3's Env learner is the zoo's
-# tuned SAC entry, gSDE included. For the P+G teacher with these learners:
-#   python -m sb3_cair.train --algo cair --env RobotPushMulti-v0 -conf cair_pg -params teach_bc_coef:0.0
+# tuned SAC entry, gSDE included; Env learns only from the blend's data (no LayerNorm in the critics, the blend acts
+# in every episode). For the P+G teacher with these learners:
+#   python -m sb3_cair.train --algo cair --env RobotPushMulti-v0 -conf cair_pg \
+#     -params teach_bc_coef:0.0 env_episode_share:0.0 "policy_kwargs:dict(net_arch=[256, 256])"
 
 # Robot Push Multi with the push teacher (the paper's main setting).
 # Both learners as in the authors' research code: lr 1e-3, 256x256, batch 256, tau 0.005, gamma 0.99,

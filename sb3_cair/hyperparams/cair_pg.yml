@@ -21,7 +21,9 @@ RobotPushMulti-v0: &rpm
   teach_ent_coef: 0.1
   teach_buffer_size: 100000
   teach_bc_coef: 0.4
-  policy_kwargs: "dict(net_arch=[256, 256])"
+  # Env learns from the blend's data: as cair.yml's entry (issue 49)
+  env_episode_share: 0.25
+  policy_kwargs: "dict(net_arch=[64, 64], critic_layer_norm=True)"
 
 # Reading B of Robot Push Multi (the episode ends when the ball reaches a goal; see the README): the same entry.
 RobotPushMultiReach-v0: *rpm
