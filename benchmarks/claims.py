@@ -115,13 +115,20 @@ def bw_leads_early(rows: dict[str, list[Run]]) -> tuple[str, str, list[int]]:
     )
 
 
+def _seed_mean_curves(
+    rows: dict[str, list[Run]], names: tuple[str, ...]
+) -> tuple[list[int], dict[str, np.ndarray], np.ndarray]:
+    """The seeds every row of ``names`` has, each row's mean over them at each evaluation (up to the shortest run's
+    last), and the evaluations' steps."""
+    seeds = _common_seeds(rows, list(names))
+    n = min(len(_by_seed(rows[name])[s].values) for name in names for s in seeds)
+    curves = {name: np.mean([_by_seed(rows[name])[s].values[:n] for s in seeds], axis=0) for name in names}
+    return seeds, curves, _by_seed(rows[names[0]])[seeds[0]].steps[:n]
+
+
 def bw_overtaken(rows: dict[str, list[Run]]) -> tuple[str, str, list[int]]:
-    seeds = _common_seeds(rows, ["cair-seeable", "sac", "td3"])
-    n = min(len(_by_seed(rows[name])[s].values) for name in ("cair-seeable", "sac", "td3") for s in seeds)
-    curves = {
-        name: np.mean([_by_seed(rows[name])[s].values[:n] for s in seeds], axis=0) for name in ("cair-seeable", "sac", "td3")
-    }
-    steps = _by_seed(rows["cair-seeable"])[seeds[0]].steps[:n]
+    seeds, curves, steps = _seed_mean_curves(rows, ("cair-seeable", "sac", "td3"))
+    n = len(steps)
     above = np.maximum(curves["sac"], curves["td3"]) > curves["cair-seeable"]
     shown = bool(above[-1])
     first = next((int(steps[i]) for i in range(n) if above[i:].all()), None)
@@ -142,10 +149,8 @@ def bw_above_throughout(cair: str, baselines: tuple[str, ...] = ("sac", "td3"), 
 
     def judge(rows: dict[str, list[Run]]) -> tuple[str, str, list[int]]:
         names = (cair, *baselines)
-        seeds = _common_seeds(rows, list(names))
-        n = min(len(_by_seed(rows[name])[s].values) for name in names for s in seeds)
-        curves = {name: np.mean([_by_seed(rows[name])[s].values[:n] for s in seeds], axis=0) for name in names}
-        steps = _by_seed(rows[cair])[seeds[0]].steps[:n]
+        seeds, curves, steps = _seed_mean_curves(rows, names)
+        n = len(steps)
         judged = steps >= start
         best_other = np.max([curves[b] for b in baselines], axis=0)
         above = int((curves[cair][judged] > best_other[judged]).sum())

@@ -25,6 +25,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from runner.cell import option
 from runs import CRITIC_RANGE, METRIC, RPM_TASKS, Run, group, level, load_runs, random_floor
 
 from sb3_cair.common.evaluation import wilson_interval
@@ -42,11 +43,9 @@ def schedule_of(runs: list[Run]) -> str:
 def learner(run: Run) -> str:
     """What a row without per-learner readings trains, for the tables' policy column: its zoo algorithm (SAC, TD3),
     with HER where its entry's file is a HER one or it trains on a goal-dict id (HER's)."""
-    command = run.command
-    algo = command[command.index("--algo") + 1].upper() if "--algo" in command[:-1] else "SAC"
-    conf = command[command.index("-conf") + 1] if "-conf" in command[:-1] else ""
-    env = command[command.index("--env") + 1] if "--env" in command[:-1] else ""
-    return f"{algo}+HER" if "her" in conf or env.endswith("Goal-v0") else algo
+    algo = option(run.command, "--algo", "sac").upper()
+    her = "her" in option(run.command, "-conf") or option(run.command, "--env").endswith("Goal-v0")
+    return f"{algo}+HER" if her else algo
 
 
 def curve(run: Run, policy: str) -> np.ndarray | None:

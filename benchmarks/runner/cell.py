@@ -189,11 +189,14 @@ def processor() -> str:
     return platform.processor() or platform.machine() or "unknown"
 
 
+def option(command: list[str], flag: str, default: str = "") -> str:
+    """The value a cell command gives ``flag`` (``default`` without it)."""
+    return command[command.index(flag) + 1] if flag in command[:-1] else default
+
+
 def threads_of(command: list[str]) -> int:
     """A cell command's ``--num-threads`` (1 without it)."""
-    if "--num-threads" in command[:-1]:
-        return int(command[command.index("--num-threads") + 1])
-    return 1
+    return int(option(command, "--num-threads", "1"))
 
 
 def steps_done(folder: Path) -> int:
