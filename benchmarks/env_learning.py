@@ -139,10 +139,21 @@ def final_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[st
             lines.append(f"| {name} | {shown} | {seeds} | {hits / n:.2f} [{low:.2f}, {high:.2f}] | {per_seed} |")
     if len(lines) == 2:
         return []
-    floor = random_floor(task, "final")
+    return lines + floor_line(task, rows, "final")
+
+
+def floor_line(task: str, rows: dict[str, list[Run]], schedule: str) -> list[str]:
+    """The random policy's success on the resets these rows' evaluations of ``schedule`` played (their seeds'), or
+    where those were not measured, the command that measures them."""
+    seeds = sorted({r.seed for runs in rows.values() for r in runs})
+    floor = random_floor(task, schedule, seeds)
     if floor is not None:
-        lines += ["", f"The random policy on the same resets: {floor[0]:.3f} over {floor[1]} episodes."]
-    return lines
+        return ["", f"The random policy on the same resets (seeds {', '.join(map(str, seeds))}): {floor[0]:.3f} over "
+                f"{floor[1]} episodes."]  # fmt: skip
+    if task not in RPM_TASKS:
+        return []
+    return ["", f"The random policy was not measured on these seeds' resets: `python benchmarks/random_floor.py --seeds "
+            f"{' '.join(map(str, seeds))}`."]  # fmt: skip
 
 
 def critic_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[str]:
@@ -180,6 +191,7 @@ def plot(task: str, rows: dict[str, list[Run]], sac_name: str, out: Path, stem: 
     names = sorted(n for n in rows if n != sac_name)
     fig, axes = plt.subplots(2, len(names), figsize=(3.2 * len(names), 5.6), sharex=True, squeeze=False)
     sac = rows.get(sac_name, [])
+    seeds = sorted({r.seed for runs in rows.values() for r in runs})  # the profile's: the resets the floor is read on
     for column, name in enumerate(names):
         ax, critic_ax = axes[0, column], axes[1, column]
         runs = rows[name]
@@ -192,7 +204,7 @@ def plot(task: str, rows: dict[str, list[Run]], sac_name: str, out: Path, stem: 
         if sac:
             m = min(n, *(len(r.steps) for r in sac))
             ax.plot(steps[:m], np.mean([r.values[:m] for r in sac], axis=0), "k--", label="SAC")
-        floor = random_floor(task, schedule_of(runs))
+        floor = random_floor(task, schedule_of(runs), seeds)
         if floor is not None:
             ax.axhline(floor[0], color="grey", lw=1, ls=":", label="random policy")
         ax.set_title(name, fontsize=9)

@@ -10,7 +10,9 @@ against, with a Wilson 95% interval.
 Budgets: the long profile's (seeds 0-2, every 5,000 steps to 100,000, 20 episodes: 1,200 episodes a reading) and the
 env-learning profile's (seeds 0-2, every 2,500 steps to 50,000, 10 episodes: 600), and a cell's final evaluation
 (seeds 0-2, 100 episodes from ``restart_seed(seed, FINAL_EVALUATION_STEP)``: 300), on both readings.
-``--schedules final`` measures one and keeps the others' floors in the file.
+``--schedules final`` measures one and keeps the others' floors in the file; ``--seeds 13 14 15`` measures the
+floors of other seeds' evaluations (a confirmation's), kept beside seeds 0-2's under keys that name their seeds. A random
+policy chooses nothing, so measuring it on reserved seeds spends none of them.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 from _common import code_version, cpu_name
-from runs import level
+from runs import floor_key, level
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -87,22 +89,27 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--schedules", nargs="+", choices=sorted(SCHEDULES), default=list(SCHEDULES),
                         help="measure only these (the others' floors in --out are kept)")  # fmt: skip
+    parser.add_argument("--readings", nargs="+", choices=sorted(READINGS), default=list(READINGS),
+                        help="measure only these readings (the others' floors in --out are kept)")  # fmt: skip
     args = parser.parse_args(argv)
-    kept = json.loads(args.out.read_text())["floors"] if args.out.exists() and len(args.schedules) < len(SCHEDULES) else {}
+    kept = json.loads(args.out.read_text())["floors"] if args.out.exists() else {}
+    command = "python benchmarks/random_floor.py" + (
+        f" --seeds {' '.join(map(str, args.seeds))}" if tuple(args.seeds) != (0, 1, 2) else ""
+    )
     record: dict = {
-        "command": "python benchmarks/random_floor.py"
-        + (f" --seeds {' '.join(map(str, args.seeds))}" if args.seeds != [0, 1, 2] else ""),
+        "command": "python benchmarks/random_floor.py [--seeds ...] [--schedules ...] (each floor names its own)",
         "policy": "uniformly random actions in [-1, 1], a generator per evaluation seeded with its reset seed",
-        "seeds": args.seeds,
-        "machine": f"{cpu_name()}, {platform.platform()}",
-        "code": code_version(),
         "floors": kept,
     }
     for schedule in args.schedules:
         steps, episodes = SCHEDULES[schedule]
-        for reading, env_id in READINGS.items():
+        for reading in args.readings:
+            env_id = READINGS[reading]
             result = floor(env_id, args.seeds, steps, episodes)
-            record["floors"][f"{schedule}, reading {reading}"] = {"env_id": env_id, **result, "code": code_version()}
+            record["floors"][floor_key(schedule, reading, sorted(args.seeds))] = {
+                "env_id": env_id, "seeds": sorted(args.seeds), **result, "command": command, "code": code_version(),
+                "machine": f"{cpu_name()}, {platform.platform()}",
+            }  # fmt: skip
             low, high = result["wilson_95"]
             print(f"{schedule:13s} reading {reading}: {result['success_rate']:.3f} [{low:.3f}, {high:.3f}] over "
                   f"{result['episodes']} episodes; best evaluation {result['best_evaluation']:.2f}, best level of three "

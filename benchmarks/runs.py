@@ -138,13 +138,24 @@ def aligned(runs: list[Run]) -> tuple[np.ndarray, np.ndarray]:
 FLOOR = Path(__file__).resolve().parent / "results" / "random_floor.json"
 
 
-def random_floor(task: str, schedule: str) -> tuple[float, int] | None:
+DEFAULT_FLOOR_SEEDS = (0, 1, 2)
+
+
+def floor_key(schedule: str, reading: str, seeds: tuple[int, ...] | list[int] = DEFAULT_FLOOR_SEEDS) -> str:
+    """The key of a floor in ``random_floor.json``: its schedule and reading, and its seeds where not 0-2."""
+    suffix = "" if tuple(seeds) == DEFAULT_FLOOR_SEEDS else f", seeds {' '.join(map(str, seeds))}"
+    return f"{schedule}, reading {reading}{suffix}"
+
+
+def random_floor(
+    task: str, schedule: str, seeds: tuple[int, ...] | list[int] = DEFAULT_FLOOR_SEEDS
+) -> tuple[float, int] | None:
     """The random policy's success on a Robot Push Multi reading, on the evaluation resets of ``schedule`` (a
-    profile of ``random_floor.py``: ``"long"``, ``"env-learning"``), and over how many episodes; None where it was not
-    measured."""
+    profile of ``random_floor.py``: ``"long"``, ``"env-learning"``, ``"final"``) for ``seeds``, and over how many
+    episodes; None where it was not measured (``python benchmarks/random_floor.py --seeds ...`` measures it)."""
     if task not in RPM_TASKS or not FLOOR.exists():
         return None
-    found = json.loads(FLOOR.read_text())["floors"].get(f"{schedule}, reading {RPM_TASKS[task]}")
+    found = json.loads(FLOOR.read_text())["floors"].get(floor_key(schedule, RPM_TASKS[task], sorted(seeds)))
     return None if found is None else (float(found["success_rate"]), int(found["episodes"]))
 
 

@@ -41,16 +41,26 @@ beyond those are listed, and a bar with a missing row is "not judged", never met
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 from env_learning import flags
 from runner.profiles import CONFIRM_CHOSEN, ENV_CONFIRM_CHOSEN
-from runs import RPM_TASKS, TASK_NAMES, Run, aligned, group, held_values, level, level_reached_at, load_runs
+from runs import (
+    RPM_TASKS,
+    TASK_NAMES,
+    Run,
+    aligned,
+    group,
+    held_values,
+    level,
+    level_reached_at,
+    load_runs,
+    random_floor,
+)
 
-SCRIPTED = Path(__file__).resolve().parent / "results" / "scripted_policies.json"
+from sb3_cair.common.evaluation import wilson_interval
 
 #: the rows of the confirmation profile (``run.py handover-confirm``): the setting chosen on the tuning seeds (the
 #: profile's own, reading B's also for reading A) and the paper's blend, per task; every other row of a task whose
@@ -158,6 +168,23 @@ def reference_seconds(rows: dict[str, list[Run]], seeds: list[int]) -> float | N
     return float(min(np.nanmax(r.wall) for r in sac)) if sac else None
 
 
+def floor_lines(task: str, rows: dict[str, list[Run]]) -> list[str]:
+    """The random policy's success on the resets these rows' evaluations played (every 5,000 steps, 20 episodes: the
+    ``long`` schedule of ``random_floor.py``, on the rows' seeds), with its Wilson interval: the floor every row is
+    read against."""
+    seeds = sorted({r.seed for runs in rows.values() for r in runs})
+    floor = random_floor(task, "long", seeds)
+    shown = ", ".join(map(str, seeds))
+    if floor is None:
+        command = f"python benchmarks/random_floor.py --seeds {' '.join(map(str, seeds))} --schedules long final"
+        return ["", f"The random policy was not measured on the resets of seeds {shown}: `{command}`."]
+    rate, episodes = floor
+    low, high = wilson_interval(round(rate * episodes), episodes)
+    return ["", f"A random policy on the same evaluation resets (seeds {shown}): {rate:.2f} [{low:.2f}, {high:.2f}] "
+            f"over {episodes:,} episodes (`benchmarks/results/random_floor.json`): the floor every row is read "
+            "against."]  # fmt: skip
+
+
 def rpm_lines(task: str, rows: dict[str, list[Run]], chosen: str, paper: str, seeds: list[int] | None,
               minutes: float | None) -> list[str]:  # fmt: skip
     baselines = sorted(name for name in rows if not name.startswith("cair"))
@@ -182,10 +209,7 @@ def rpm_lines(task: str, rows: dict[str, list[Run]], chosen: str, paper: str, se
             load = f"{run.load:.1f}" if run.load is not None else "-"
             lines.append(f"| {name} | {run.seed} | {when} | {run.values.max():.2f} | {run.values.mean():.2f} | {wc} | "
                          f"{run.wall_total / 60:.1f} | {load} |")  # fmt: skip
-    if SCRIPTED.exists():
-        scripted = json.loads(SCRIPTED.read_text())["rows"][RPM_TASKS[task]]
-        lines += ["", f"A random policy's success on this reading: {scripted['random']['success']:.2f} "
-                  "(`benchmarks/results/scripted_policies.json`): the floor every row is read against."]  # fmt: skip
+    lines += floor_lines(task, rows)
     lines += [""]
     means = {name: float(np.mean([r.values.mean() for r in rs])) for name, rs in runs.items()}
     best = max(baselines, key=lambda n: means[n])

@@ -223,6 +223,28 @@ def test_the_report_names_each_baseline_by_what_it_trains():
     assert shown == {"sac": "SAC", "td3": "TD3", "sac-her": "SAC+HER", "sac-her-goal": "SAC+HER"}
 
 
+def test_the_report_reads_the_random_floor_on_its_own_seeds_resets(tmp_path, monkeypatch):
+    import json
+
+    report, runs = _report_module()
+    floors = {"final, reading B": {"success_rate": 0.13, "episodes": 300},
+              "final, reading B, seeds 13 14 15": {"success_rate": 0.1, "episodes": 300}}  # fmt: skip
+    (tmp_path / "random_floor.json").write_text(json.dumps({"floors": floors}))
+    monkeypatch.setattr(runs, "FLOOR", tmp_path / "random_floor.json")
+
+    def rows(*seeds):
+        found = [_run(runs, "sac", [-3, -20], [0.2, 0.02]) for _ in seeds]
+        for run, seed in zip(found, seeds, strict=True):
+            run.seed = seed
+        return {"sac": found}
+
+    assert report.floor_line("rpmb", rows(0, 1, 2), "final")[1].endswith("(seeds 0, 1, 2): 0.130 over 300 episodes.")
+    assert report.floor_line("rpmb", rows(13, 14, 15), "final")[1].endswith("(seeds 13, 14, 15): 0.100 over 300 episodes.")
+    missing = report.floor_line("rpmb", rows(6, 7), "final")[1]
+    assert "not measured" in missing and "--seeds 6 7" in missing
+    assert report.floor_line("bw", rows(13), "final") == []
+
+
 def test_a_level_of_three_evaluations_is_not_met_by_one_lucky_evaluation():
     _, runs = _report_module()
     run = _run(runs, "cair", [-1] * 6, [0.1] * 6)

@@ -147,3 +147,20 @@ def test_env_bars_flag_a_critic_out_of_range_and_read_env_alone_against_the_best
     assert "**missed** (0.20 against sac-small's 0.30" in chosen[1]
     none = verdict.env_lines("rpmb", rows_of(good), "cair-push-small-ln-jsrl", "cair-push", None)
     assert "not judged (no finished cell of every baseline)" in none[-2]
+
+
+def test_the_random_floor_is_read_on_the_rows_own_seeds_or_said_to_be_missing(tmp_path, monkeypatch):
+    import json
+
+    import runs
+
+    floors = {"long, reading B": {"success_rate": 0.5, "episodes": 1200},  # seeds 0-2's: not these rows' resets
+              "long, reading B, seeds 13 14 15": {"success_rate": 0.11, "episodes": 1200}}  # fmt: skip
+    (tmp_path / "random_floor.json").write_text(json.dumps({"floors": floors}))
+    monkeypatch.setattr(runs, "FLOOR", tmp_path / "random_floor.json")
+    confirm = rows_of([run("rpmb", "sac", seed, flat(0.2)) for seed in (13, 14, 15)])
+    line = " ".join(verdict.floor_lines("rpmb", confirm))
+    assert "seeds 13, 14, 15): 0.11 [0.09, 0.13] over 1,200 episodes" in line
+    other = rows_of([run("rpmb", "sac", seed, flat(0.2)) for seed in (6, 7, 8)])
+    line = " ".join(verdict.floor_lines("rpmb", other))
+    assert "not measured" in line and "random_floor.py --seeds 6 7 8" in line and "0.5" not in line
