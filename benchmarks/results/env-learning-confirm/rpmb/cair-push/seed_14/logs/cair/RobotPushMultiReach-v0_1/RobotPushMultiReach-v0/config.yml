@@ -1,0 +1,41 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 256
+  - - buffer_size
+    - 1000000
+  - - ent_coef
+    - auto
+  - - env_episode_share
+    - 0.0
+  - - env_wrapper
+    - - sb3_cair.teachers.PushTeacher
+  - - gamma
+    - 0.99
+  - - kappa
+    - 0.9
+  - - learning_rate
+    - 0.001
+  - - learning_starts
+    - 1000
+  - - monitor_kwargs
+    - dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
+  - - n_timesteps
+    - 100000
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - net_arch:
+      - 256
+      - 256
+  - - tau
+    - 0.005
+  - - teach_bc_coef
+    - 0.4
+  - - teach_buffer_size
+    - 100000
+  - - teach_ent_coef
+    - 0.1
+  - - teach_gamma
+    - 0.99
+  - - teach_learning_rate
+    - 0.001
