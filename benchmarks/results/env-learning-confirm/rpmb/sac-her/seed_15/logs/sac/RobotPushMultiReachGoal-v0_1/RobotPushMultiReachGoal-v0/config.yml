@@ -1,0 +1,27 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 256
+  - - buffer_size
+    - 1000000
+  - - ent_coef
+    - auto
+  - - gamma
+    - 0.95
+  - - learning_rate
+    - 0.001
+  - - learning_starts
+    - 1000
+  - - monitor_kwargs
+    - dict(info_keywords=('is_success', 'ever_at_goal', 'steps_at_goal', 'ball_off_table'))
+  - - n_timesteps
+    - 100000
+  - - policy
+    - MultiInputPolicy
+  - - policy_kwargs
+    - dict(net_arch=[256, 256])
+  - - replay_buffer_class
+    - HerReplayBuffer
+  - - replay_buffer_kwargs
+    - dict(goal_selection_strategy='future', n_sampled_goal=4)
+  - - tau
+    - 0.005
