@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 from runner.cell import option
-from runs import CRITIC_RANGE, METRIC, RPM_TASKS, Run, group, level, load_runs, random_floor
+from runs import CRITIC_RANGE, METRIC, RPM_TASKS, Run, floor_command, group, level, load_runs, random_floor, seeds_of
 
 from sb3_cair.common.evaluation import wilson_interval
 
@@ -145,15 +145,14 @@ def final_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[st
 def floor_line(task: str, rows: dict[str, list[Run]], schedule: str) -> list[str]:
     """The random policy's success on the resets these rows' evaluations of ``schedule`` played (their seeds'), or
     where those were not measured, the command that measures them."""
-    seeds = sorted({r.seed for runs in rows.values() for r in runs})
+    seeds = seeds_of(rows)
     floor = random_floor(task, schedule, seeds)
     if floor is not None:
         return ["", f"The random policy on the same resets (seeds {', '.join(map(str, seeds))}): {floor[0]:.3f} over "
                 f"{floor[1]} episodes."]  # fmt: skip
     if task not in RPM_TASKS:
         return []
-    return ["", f"The random policy was not measured on these seeds' resets: `python benchmarks/random_floor.py --seeds "
-            f"{' '.join(map(str, seeds))}`."]  # fmt: skip
+    return ["", f"The random policy was not measured on these seeds' resets: `{floor_command(seeds)}`."]
 
 
 def critic_table(task: str, rows: dict[str, list[Run]], sac_name: str) -> list[str]:
@@ -191,7 +190,7 @@ def plot(task: str, rows: dict[str, list[Run]], sac_name: str, out: Path, stem: 
     names = sorted(n for n in rows if n != sac_name)
     fig, axes = plt.subplots(2, len(names), figsize=(3.2 * len(names), 5.6), sharex=True, squeeze=False)
     sac = rows.get(sac_name, [])
-    seeds = sorted({r.seed for runs in rows.values() for r in runs})  # the profile's: the resets the floor is read on
+    seeds = seeds_of(rows)  # the profile's: the resets the floor is read on
     for column, name in enumerate(names):
         ax, critic_ax = axes[0, column], axes[1, column]
         runs = rows[name]

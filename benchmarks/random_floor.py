@@ -25,7 +25,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 from _common import code_version, cpu_name
-from runs import floor_key, level
+from runs import DEFAULT_FLOOR_SEEDS, floor_command, floor_key, level
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -86,16 +86,14 @@ def floor(env_id: str, seeds: list[int], steps: range, episodes: int) -> dict:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results" / "random_floor.json")
-    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--seeds", type=int, nargs="+", default=list(DEFAULT_FLOOR_SEEDS))
     parser.add_argument("--schedules", nargs="+", choices=sorted(SCHEDULES), default=list(SCHEDULES),
                         help="measure only these (the others' floors in --out are kept)")  # fmt: skip
     parser.add_argument("--readings", nargs="+", choices=sorted(READINGS), default=list(READINGS),
                         help="measure only these readings (the others' floors in --out are kept)")  # fmt: skip
     args = parser.parse_args(argv)
     kept = json.loads(args.out.read_text())["floors"] if args.out.exists() else {}
-    command = "python benchmarks/random_floor.py" + (
-        f" --seeds {' '.join(map(str, args.seeds))}" if tuple(args.seeds) != (0, 1, 2) else ""
-    )
+    command = floor_command(args.seeds)
     record: dict = {
         "command": "python benchmarks/random_floor.py [--seeds ...] [--schedules ...] (each floor names its own)",
         "policy": "uniformly random actions in [-1, 1], a generator per evaluation seeded with its reset seed",
@@ -106,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
         for reading in args.readings:
             env_id = READINGS[reading]
             result = floor(env_id, args.seeds, steps, episodes)
-            record["floors"][floor_key(schedule, reading, sorted(args.seeds))] = {
+            record["floors"][floor_key(schedule, reading, args.seeds)] = {
                 "env_id": env_id, "seeds": sorted(args.seeds), **result, "command": command, "code": code_version(),
                 "machine": f"{cpu_name()}, {platform.platform()}",
             }  # fmt: skip

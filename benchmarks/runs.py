@@ -143,8 +143,21 @@ DEFAULT_FLOOR_SEEDS = (0, 1, 2)
 
 def floor_key(schedule: str, reading: str, seeds: tuple[int, ...] | list[int] = DEFAULT_FLOOR_SEEDS) -> str:
     """The key of a floor in ``random_floor.json``: its schedule and reading, and its seeds where not 0-2."""
+    seeds = sorted(seeds)
     suffix = "" if tuple(seeds) == DEFAULT_FLOOR_SEEDS else f", seeds {' '.join(map(str, seeds))}"
     return f"{schedule}, reading {reading}{suffix}"
+
+
+def floor_command(seeds: tuple[int, ...] | list[int], *options: str) -> str:
+    """The ``random_floor.py`` command that measures the floors of ``seeds`` (``--seeds`` only where not 0-2)."""
+    seeds = sorted(seeds)
+    given = [] if tuple(seeds) == DEFAULT_FLOOR_SEEDS else ["--seeds", *map(str, seeds)]
+    return " ".join(["python benchmarks/random_floor.py", *given, *options])
+
+
+def seeds_of(rows: dict[str, list[Run]]) -> list[int]:
+    """Every seed any of ``rows`` has: the seed set whose evaluation resets its random floor is read on."""
+    return sorted({r.seed for runs in rows.values() for r in runs})
 
 
 def random_floor(
@@ -155,7 +168,7 @@ def random_floor(
     episodes; None where it was not measured (``python benchmarks/random_floor.py --seeds ...`` measures it)."""
     if task not in RPM_TASKS or not FLOOR.exists():
         return None
-    found = json.loads(FLOOR.read_text())["floors"].get(floor_key(schedule, RPM_TASKS[task], sorted(seeds)))
+    found = json.loads(FLOOR.read_text())["floors"].get(floor_key(schedule, RPM_TASKS[task], seeds))
     return None if found is None else (float(found["success_rate"]), int(found["episodes"]))
 
 

@@ -41,6 +41,7 @@ from runs import (
     level_reached_at,
     load_runs,
     random_floor,
+    seeds_of,
     wall_at,
 )
 
@@ -99,7 +100,7 @@ def plot_task(task: str, rows: dict[str, list[Run]], out: Path) -> list[str]:
             mean, interval = bootstrap_curve(matrix)
             line = ax.plot(x / (60 if axis != "steps" else 1), mean, label=f"{name} (n={len(runs)})")[0]
             ax.fill_between(x / (60 if axis != "steps" else 1), interval[0], interval[1], alpha=0.2, color=line.get_color())
-        floor = random_floor(task, "long", sorted({r.seed for runs in rows.values() for r in runs}))  # these seeds' resets
+        floor = random_floor(task, "long", seeds_of(rows))  # these seeds' resets
         if floor is not None:
             ax.axhline(floor[0], color="grey", lw=1, ls=":", label=f"random policy ({floor[1]:,} episodes)")
         ax.set_xlabel("environment steps" if axis == "steps" else "wall-clock (minutes, one core each)")

@@ -52,12 +52,14 @@ from runs import (
     TASK_NAMES,
     Run,
     aligned,
+    floor_command,
     group,
     held_values,
     level,
     level_reached_at,
     load_runs,
     random_floor,
+    seeds_of,
 )
 
 from sb3_cair.common.evaluation import wilson_interval
@@ -172,11 +174,11 @@ def floor_lines(task: str, rows: dict[str, list[Run]]) -> list[str]:
     """The random policy's success on the resets these rows' evaluations played (every 5,000 steps, 20 episodes: the
     ``long`` schedule of ``random_floor.py``, on the rows' seeds), with its Wilson interval: the floor every row is
     read against."""
-    seeds = sorted({r.seed for runs in rows.values() for r in runs})
+    seeds = seeds_of(rows)
     floor = random_floor(task, "long", seeds)
     shown = ", ".join(map(str, seeds))
     if floor is None:
-        command = f"python benchmarks/random_floor.py --seeds {' '.join(map(str, seeds))} --schedules long final"
+        command = floor_command(seeds, "--schedules", "long", "final")
         return ["", f"The random policy was not measured on the resets of seeds {shown}: `{command}`."]
     rate, episodes = floor
     low, high = wilson_interval(round(rate * episodes), episodes)
